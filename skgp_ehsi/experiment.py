@@ -235,8 +235,9 @@ def run_experiment(
     3. Every constant of each candidate is refitted to the free-run (output) error on the
        first ``1 - holdout`` of the training record (:func:`~skgp_ehsi._refine.refine_program`),
        then the candidate is simulated over the whole training record and scored on its
-       held-out tail, which it was not fitted on. The smallest candidate within 5 % of the best
-       held-out error is GP 1, and so on.
+       held-out tail, which it was not fitted on. The smallest candidate within one standard
+       error of the best held-out error is GP 1, and so on (:func:`~skgp_ehsi._candidates.
+       select_order`).
     4. The chosen models' constants are refitted on the whole training record.
 
     The validation records are only scored, never used to fit or choose.
@@ -358,11 +359,13 @@ def run_experiment(
                       "their one-step constants.", FitInterruptedWarning, stacklevel=2)
         fits = [refine_candidate(program, estimation, whole, split, 0) for program in candidates]
         refine_max_nfev = 0
-    scored = [(held_out, program.size, program) for held_out, program in fits]
-    order = select_order(scored, tolerance=0.05)
+    scored = [(score, program.size, program) for score, program in fits]
+    order = select_order([(score, size) for score, size, _ in scored])
     table = pd.DataFrame(
         [
-            {"holdout_free_run_rms": scored[i][0], "complexity": scored[i][1],
+            {"holdout_free_run_rms": scored[i][0].rms,
+             "holdout_standard_error": scored[i][0].standard_error,
+             "complexity": scored[i][1],
              "equation": _next_position_equation(scored[i][2])}
             for i in order
         ]
