@@ -47,16 +47,21 @@ class Program:
     """
 
     __slots__ = (
-        "_arities", "_depth", "_depths", "_functions", "_hash", "_terminals", "codes",
-        "constants", "function_set",
+        "_arities", "_arity_list", "_depth", "_depths", "_functions", "_hash", "_terminals",
+        "codes", "constants", "function_set",
     )
 
     def __init__(self, codes, constants, function_set: FunctionSet, *, validate: bool = True):
-        codes = np.array(codes, dtype=np.int32)
-        constants = np.array(constants, dtype=np.float64)
         if validate:
+            codes = np.array(codes, dtype=np.int32)
+            constants = np.array(constants, dtype=np.float64)
             _check_encoding(codes, constants, function_set)
-        constants = np.where(codes == CONSTANT, constants, 0.0)
+            constants = np.where(codes == CONSTANT, constants, 0.0)
+        else:
+            # Trusted callers (variation, splicing) pass fresh arrays, or a program's own
+            # read-only ones, whose non-constant nodes already hold 0: no copy needed.
+            codes = np.asarray(codes, dtype=np.int32)
+            constants = np.asarray(constants, dtype=np.float64)
         codes.flags.writeable = False
         constants.flags.writeable = False
         self.codes = codes
@@ -65,6 +70,7 @@ class Program:
         # Structure is computed on first use and kept: programs are immutable, and a parent is
         # asked for its arities and depths by every child that variation makes from it.
         self._arities: np.ndarray | None = None
+        self._arity_list: list[int] | None = None
         self._depths: np.ndarray | None = None
         self._functions: np.ndarray | None = None
         self._terminals: np.ndarray | None = None
@@ -103,9 +109,18 @@ class Program:
 
     def subtree_end(self, start: int) -> int:
         """Index one past the last node of the subtree rooted at ``start``."""
-        # Each node opens (arity - 1) pending slots; the subtree closes when the count hits -1.
-        pending = np.cumsum(self.arities()[start:] - 1)
-        return start + int(np.argmax(pending == -1)) + 1
+        # Each node fills one open slot and opens ``arity`` new ones; the subtree ends when no
+        # slot is open. A plain loop over a cached list: a typical subtree has a few nodes,
+        # and three numpy calls on the whole tail cost several times more (breeding runs this
+        # twice per crossover).
+        if self._arity_list is None:
+            self._arity_list = self.arities().tolist()
+        arities = self._arity_list
+        open_slots, end = 1, start
+        while open_slots:
+            open_slots += arities[end] - 1
+            end += 1
+        return end
 
     def node_depths(self) -> np.ndarray:
         """Level of every node, root = 1; read-only."""
