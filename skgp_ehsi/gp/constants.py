@@ -71,7 +71,9 @@ def levenberg_marquardt(
             scale = np.diag(normal).copy()
             scale[scale <= 0] = 1.0
         try:
-            step = np.linalg.solve(normal + damping * np.diag(scale), -gradient)
+            system = normal.copy()
+            system.flat[:: system.shape[0] + 1] += damping * scale  # + damping * diag(scale)
+            step = np.linalg.solve(system, -gradient)
         except np.linalg.LinAlgError:
             damping *= 10.0
             nfev += 1
@@ -163,6 +165,8 @@ def optimize_constants(
     def jacobian(theta):
         _, b, constants = split(theta)
         f = last["output"]
+        if not tape.analytic:
+            f = f.copy()  # the difference quotients below overwrite the tape's output
         J = np.empty((theta.size, n_samples))
         if tape.analytic:
             d_constants = tape.jacobian()

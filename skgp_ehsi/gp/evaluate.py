@@ -292,6 +292,7 @@ class Tape:
         self.children: list = [()] * n
         self.depends = [False] * n  # does the node's value depend on a constant?
         self.values: list = [None] * n
+        self._buffers: list = [None] * n
         stack: list[int] = []
         for i in range(n - 1, -1, -1):
             code = codes[i]
@@ -319,15 +320,23 @@ class Tape:
             self._run([step for step in self._steps if not self.depends[step[0]]])
             self._run(self._varying)
 
+    def _out(self, i: int) -> np.ndarray:
+        # Each node keeps one array for the whole fit: every forward pass overwrites it in
+        # place (no allocation per node and pass, and the arrays stay warm in the cache).
+        out = self._buffers[i]
+        if out is None:
+            out = self._buffers[i] = np.empty(self.n_samples)
+        return out
+
     def _run(self, steps) -> None:
-        values, n_samples = self.values, self.n_samples
+        values = self.values
         for i, (arity, kernel, function), kids in steps:
             if arity == 2:
                 a, b = values[kids[0]], values[kids[1]]
                 if a.__class__ is float and b.__class__ is float:
                     values[i] = float(function(a, b))
                 elif kernel is not None:
-                    values[i] = kernel(a, b, np.empty(n_samples))
+                    values[i] = kernel(a, b, self._out(i))
                 else:
                     values[i] = self._custom(function, (a, b))
             elif arity == 1:
@@ -335,7 +344,7 @@ class Tape:
                 if a.__class__ is float:
                     values[i] = float(function(a))
                 elif kernel is not None:
-                    values[i] = kernel(a, np.empty(n_samples))
+                    values[i] = kernel(a, self._out(i))
                 else:
                     values[i] = self._custom(function, (a,))
             else:
@@ -352,6 +361,8 @@ class Tape:
 
     def forward(self, constants: np.ndarray):
         """The output (float or array) with ``constants`` (prefix order) in place.
+
+        The array is the tape's own and the next call overwrites it: copy it to keep it.
 
         Floating-point faults are not silenced here: call it under
         ``np.errstate(all="ignore")``, as the constant optimiser does once per fit.
