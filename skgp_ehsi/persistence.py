@@ -8,9 +8,13 @@ the versions that wrote it. A SHA-256 checksum over the canonical form of that c
 modified or truncated file fail with :class:`ModelFileError` instead of loading a different
 model. A loaded model predicts bit for bit what the saved one predicted.
 
-What is left out: ``history_``, ``runs_``, ``pareto_front_`` and the populations that
-``warm_start`` continues from; a loaded model predicts and scores, and a new ``fit`` starts
-afresh. Custom primitives (:func:`~skgp_ehsi.make_function`) and custom metrics
+Both estimators are saved: a :class:`~skgp_ehsi.GPRegressor` and a
+:class:`~skgp_ehsi.GPSystemIdentifier` (one program per output, with what its free-run
+simulation needs: regressor names, lags, sampling period, the divergence band).
+
+What is left out: ``history_``, ``histories_``, ``runs_``, ``pareto_front_`` and the
+populations that ``warm_start`` continues from; a loaded model predicts and scores, and a new
+``fit`` starts afresh. Custom primitives (:func:`~skgp_ehsi.make_function`) and custom metrics
 (:func:`~skgp_ehsi.make_fitness`) are code, so a model using them cannot be saved this way.
 """
 
@@ -25,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from ._identifier import GPSystemIdentifier
 from ._regressor import GPRegressor
 from ._results import EXPRESSION_PRECISION, scaled_program
 from .gp.fitness import Fitness
@@ -39,6 +44,7 @@ FORMAT_NAME = "skgp_ehsi.model"
 FORMAT_VERSION = 1
 # Parameters whose default is a tuple: JSON has only lists, so they are turned back on load.
 _TUPLE_PARAMETERS = ("function_set", "init_depth", "const_range")
+_ESTIMATORS = {"GPRegressor": GPRegressor, "GPSystemIdentifier": GPSystemIdentifier}
 
 
 class ModelFileError(ValueError):
@@ -85,7 +91,7 @@ def _json_value(name: str, value: Any) -> Any:
     raise TypeError(f"Parameter {name}={value!r} cannot be saved as JSON.")
 
 
-def _settings(estimator: GPRegressor) -> dict:
+def _settings(estimator: GPRegressor | GPSystemIdentifier) -> dict:
     params = estimator.get_params(deep=False)
     params["function_set"] = _builtin_names(params["function_set"], "function_set")
     if isinstance(params["metric"], Fitness):
@@ -121,12 +127,40 @@ def _model(estimator: GPRegressor) -> dict:
     }
 
 
-def to_json(estimator: GPRegressor) -> str:
-    """A fitted :class:`~skgp_ehsi.GPRegressor` as JSON text.
+def _identifier_model(estimator: GPSystemIdentifier) -> dict:
+    feature_names = getattr(estimator, "feature_names_in_", None)
+    return {
+        # Full precision: each expression parses back to the very program.
+        "expressions": [
+            program.to_infix(names)
+            for program, names in zip(estimator.programs_, estimator.feature_names_, strict=True)
+        ],
+        "function_sets": [
+            _builtin_names(program.function_set.primitives, "The program")
+            for program in estimator.programs_
+        ],
+        "regressor_names": [list(names) for names in estimator.feature_names_],
+        "n_outputs": int(estimator.n_outputs_),
+        "max_lag": int(estimator.max_lag_),
+        "sampling_period": float(estimator.sampling_period_),
+        "band": [float(v) for v in estimator._band],
+        "record_mode": bool(estimator._record_mode),
+        "one_dimensional": bool(estimator._one_dimensional),
+        "feature_names_in": None if feature_names is None else [str(n) for n in feature_names],
+        "n_features_in": int(estimator.n_features_in_),
+        "best_error": float(estimator.best_error_),
+        "n_generations": int(estimator.n_generations_),
+        "stop_reason": str(estimator.stop_reason_),
+    }
+
+
+def to_json(estimator: GPRegressor | GPSystemIdentifier) -> str:
+    """A fitted :class:`~skgp_ehsi.GPRegressor` or :class:`~skgp_ehsi.GPSystemIdentifier`
+    as JSON text.
 
     Parameters
     ----------
-    estimator : GPRegressor
+    estimator : GPRegressor or GPSystemIdentifier
         A fitted estimator whose function set and metric are built-in.
 
     Returns
@@ -154,20 +188,23 @@ def to_json(estimator: GPRegressor) -> str:
     """
     from sklearn.utils.validation import check_is_fitted
 
-    if not isinstance(estimator, GPRegressor):
-        raise TypeError(f"Only a GPRegressor can be saved, got {type(estimator).__name__}.")
+    kind = type(estimator).__name__
+    if _ESTIMATORS.get(kind) is not type(estimator):
+        raise TypeError(
+            f"Only a GPRegressor or a GPSystemIdentifier can be saved, got {kind}."
+        )
     check_is_fitted(estimator)
     from . import __version__
 
     payload = {
-        "estimator": "GPRegressor",
+        "estimator": kind,
         "versions": {
             "skgp_ehsi": __version__,
             "numpy": np.__version__,
             "python": platform.python_version(),
         },
         "settings": _settings(estimator),
-        "model": _model(estimator),
+        "model": _model(estimator) if kind == "GPRegressor" else _identifier_model(estimator),
     }
     document = {
         "format": FORMAT_NAME,
@@ -226,8 +263,8 @@ def _program(text: str, names: list[str], functions: list[str]) -> Program:
         raise ModelFileError(f"The model file's expression cannot be read: {exc}") from None
 
 
-def from_json(text: str) -> GPRegressor:
-    """Rebuild a fitted :class:`~skgp_ehsi.GPRegressor` from :func:`to_json` text.
+def from_json(text: str) -> GPRegressor | GPSystemIdentifier:
+    """Rebuild a fitted estimator from :func:`to_json` text.
 
     Parameters
     ----------
@@ -236,9 +273,10 @@ def from_json(text: str) -> GPRegressor:
 
     Returns
     -------
-    estimator : GPRegressor
+    estimator : GPRegressor or GPSystemIdentifier
         Fitted: ``predict``, ``score``, ``program_``, ``expression_`` and ``best_error_`` work
-        and predict exactly as the saved estimator did.
+        (and ``programs_``, ``expressions_`` for an identifier) and predict exactly as the
+        saved estimator did.
 
     Raises
     ------
@@ -247,17 +285,20 @@ def from_json(text: str) -> GPRegressor:
         or its program does not match its content.
     """
     payload = _read_document(text)
-    if payload.get("estimator") != "GPRegressor":
-        raise ModelFileError(f"Unknown estimator {payload.get('estimator')!r} in the model file.")
+    kind = payload.get("estimator")
+    if kind not in _ESTIMATORS:
+        raise ModelFileError(f"Unknown estimator {kind!r} in the model file.")
     settings = dict(_require(payload, "settings", dict, ""))
     model = _require(payload, "model", dict, "")
-    unknown = sorted(set(settings) - set(GPRegressor().get_params()))
+    unknown = sorted(set(settings) - set(_ESTIMATORS[kind]().get_params()))
     if unknown:
         raise ModelFileError(f"The model file has unknown settings {unknown}.")
     for name in _TUPLE_PARAMETERS:
         if isinstance(settings.get(name), list):
             settings[name] = tuple(settings[name])
-    estimator = GPRegressor(**settings)
+    estimator = _ESTIMATORS[kind](**settings)
+    if kind == "GPSystemIdentifier":
+        return _load_identifier(estimator, model)
 
     names = _require(model, "expression_names", list, "model ")
     program = _program(
@@ -278,8 +319,8 @@ def from_json(text: str) -> GPRegressor:
             "The model file's expression disagrees with its constants or linear scaling."
         )
     n_features = _require(model, "n_features_in", int, "model ")
-    feature_names = model.get("feature_names_in")
-    if len(names) != n_features or (feature_names is not None and len(feature_names) != n_features):
+    feature_names = _feature_names_in(model, n_features)
+    if len(names) != n_features:
         raise ModelFileError("The model file's feature names do not match n_features_in.")
 
     estimator.program_ = program
@@ -289,13 +330,63 @@ def from_json(text: str) -> GPRegressor:
     estimator.stop_reason_ = _require(model, "stop_reason", str, "model ")
     estimator.n_features_in_ = n_features
     if feature_names is not None:
-        estimator.feature_names_in_ = np.asarray(feature_names, dtype=object)
+        estimator.feature_names_in_ = feature_names
     estimator._expression_names = names
     estimator._linear_scaling = (raw, intercept, slope)
     return estimator
 
 
-def save_model(estimator: GPRegressor, path: str | os.PathLike) -> None:
+def _feature_names_in(model: dict, n_features: int):
+    feature_names = model.get("feature_names_in")
+    if feature_names is not None and (
+        not isinstance(feature_names, list) or len(feature_names) != n_features
+    ):
+        raise ModelFileError("The model file's feature names do not match n_features_in.")
+    return None if feature_names is None else np.asarray(feature_names, dtype=object)
+
+
+def _load_identifier(estimator: GPSystemIdentifier, model: dict) -> GPSystemIdentifier:
+    expressions = _require(model, "expressions", list, "model ")
+    function_sets = _require(model, "function_sets", list, "model ")
+    regressor_names = _require(model, "regressor_names", list, "model ")
+    n_outputs = _require(model, "n_outputs", int, "model ")
+    if not n_outputs >= 1 or not (
+        len(expressions) == len(function_sets) == len(regressor_names) == n_outputs
+    ):
+        raise ModelFileError("The model file's programs do not match n_outputs.")
+    band = _require(model, "band", list, "model ")
+    if len(band) != 2 or not all(isinstance(v, float) for v in band) or band[0] >= band[1]:
+        raise ModelFileError("The model file's divergence band is not two increasing floats.")
+    programs = [
+        _program(text, names, functions)
+        for text, names, functions in zip(expressions, regressor_names, function_sets,
+                                          strict=True)
+    ]
+    n_features = _require(model, "n_features_in", int, "model ")
+    feature_names = _feature_names_in(model, n_features)
+    estimator.programs_ = programs
+    estimator.feature_names_ = [list(names) for names in regressor_names]
+    estimator.expressions_ = [
+        program.to_infix(names, EXPRESSION_PRECISION)
+        for program, names in zip(programs, estimator.feature_names_, strict=True)
+    ]
+    estimator.program_, estimator.expression_ = programs[0], estimator.expressions_[0]
+    estimator.n_outputs_ = n_outputs
+    estimator.max_lag_ = _require(model, "max_lag", int, "model ")
+    estimator.sampling_period_ = _require(model, "sampling_period", float, "model ")
+    estimator._band = (band[0], band[1])
+    estimator._record_mode = _require(model, "record_mode", bool, "model ")
+    estimator._one_dimensional = _require(model, "one_dimensional", bool, "model ")
+    estimator.best_error_ = _require(model, "best_error", float, "model ")
+    estimator.n_generations_ = _require(model, "n_generations", int, "model ")
+    estimator.stop_reason_ = _require(model, "stop_reason", str, "model ")
+    estimator.n_features_in_ = n_features
+    if feature_names is not None:
+        estimator.feature_names_in_ = feature_names
+    return estimator
+
+
+def save_model(estimator: GPRegressor | GPSystemIdentifier, path: str | os.PathLike) -> None:
     """Write :func:`to_json` of ``estimator`` to ``path`` (UTF-8).
 
     The text is written to a temporary file beside ``path`` and moved over it, so an
@@ -303,7 +394,7 @@ def save_model(estimator: GPRegressor, path: str | os.PathLike) -> None:
 
     Parameters
     ----------
-    estimator : GPRegressor
+    estimator : GPRegressor or GPSystemIdentifier
         A fitted estimator.
     path : str or path-like
         Destination file, conventionally ``*.json``.
@@ -320,7 +411,7 @@ def save_model(estimator: GPRegressor, path: str | os.PathLike) -> None:
             os.remove(temporary)
 
 
-def load_model(path: str | os.PathLike) -> GPRegressor:
+def load_model(path: str | os.PathLike) -> GPRegressor | GPSystemIdentifier:
     """Read a model written by :func:`save_model`; see :func:`from_json`.
 
     Parameters
@@ -330,7 +421,7 @@ def load_model(path: str | os.PathLike) -> GPRegressor:
 
     Returns
     -------
-    estimator : GPRegressor
+    estimator : GPRegressor or GPSystemIdentifier
     """
     with open(os.fspath(path), encoding="utf-8") as stream:
         text = stream.read()

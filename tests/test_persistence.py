@@ -201,3 +201,72 @@ def test_unknown_setting_is_refused(frame_model):
 
     with pytest.raises(ModelFileError, match=re.escape("unknown settings ['pop_size']")):
         from_json(_resigned(to_json(frame_model[0]), edit))
+
+
+# -- GPSystemIdentifier ------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def identifier_model():
+    from skgp_ehsi import GPSystemIdentifier
+    from skgp_ehsi.datasets import load_actuator_records
+
+    records = load_actuator_records()
+    train = records["train"].iloc[:400]
+    model = GPSystemIdentifier(speed_time_constant=0.02, horizon=20, population_size=40,
+                               generations=4, switch_generation=2,
+                               function_set=("add", "sub", "mul", "tanh"), random_state=0)
+    return model.fit(train), records
+
+
+def test_identifier_round_trip_simulates_bit_for_bit(identifier_model, tmp_path):
+    model, records = identifier_model
+    save_model(model, tmp_path / "identifier.json")
+    loaded = load_model(tmp_path / "identifier.json")
+    assert type(loaded) is type(model)
+    assert loaded.get_params() == model.get_params()
+    assert loaded.programs_ == model.programs_ and loaded.expressions_ == model.expressions_
+    assert loaded.feature_names_ == model.feature_names_
+    for name in ("validation_1", "validation_2"):
+        record = records[name].iloc[:300]
+        np.testing.assert_array_equal(loaded.predict(record), model.predict(record))
+        assert loaded.score(record) == model.score(record)
+
+
+def test_identifier_fitted_on_arrays_round_trips(tmp_path):
+    from skgp_ehsi import GPSystemIdentifier
+
+    rng = np.random.default_rng(0)
+    u = np.repeat(rng.uniform(-1, 1, 20), 10)[:, None]
+    y = np.zeros(200)
+    for k in range(199):
+        y[k + 1] = 0.9 * y[k] + 0.1 * np.tanh(u[k, 0])
+    model = GPSystemIdentifier(speed=None, horizon=10, population_size=30, generations=3,
+                               random_state=1).fit(u, y)
+    loaded = from_json(to_json(model))
+    assert not hasattr(loaded, "feature_names_in_")
+    np.testing.assert_array_equal(loaded.predict(u), model.predict(u))
+    np.testing.assert_array_equal(loaded.predict(u, initial_output=[0.3]),
+                                  model.predict(u, initial_output=[0.3]))
+
+
+def test_identifier_file_with_mismatched_outputs_is_refused(identifier_model):
+    model, _ = identifier_model
+    text = _resigned(to_json(model), lambda p: p["model"].update(n_outputs=2))
+    with pytest.raises(ModelFileError, match="do not match n_outputs"):
+        from_json(text)
+
+
+def test_identifier_file_with_a_bad_band_is_refused(identifier_model):
+    model, _ = identifier_model
+    text = _resigned(to_json(model), lambda p: p["model"].update(band=[1.0, -1.0]))
+    with pytest.raises(ModelFileError, match="divergence band"):
+        from_json(text)
+
+
+def test_other_estimators_are_refused_with_their_name():
+    from sklearn.linear_model import LinearRegression
+
+    model = LinearRegression().fit([[0.0], [1.0]], [0.0, 1.0])
+    with pytest.raises(TypeError, match="got LinearRegression"):
+        to_json(model)
