@@ -31,6 +31,7 @@ GP_PARAMETER_CONSTRAINTS: dict = {
     "parsimony_coefficient": [Interval(Real, 0, None, closed="left")],
     "init_depth": [tuple, list],
     "max_depth": [Interval(Integral, 1, None, closed="left")],
+    "max_size": [Interval(Integral, 1, None, closed="left"), None],
     "const_range": [tuple, list, None],
     "require_all_features": ["boolean"],
     "seed_programs": [list, tuple, None],
@@ -66,6 +67,7 @@ GP_DEFAULTS: dict = {
     "parsimony_coefficient": 0.0,
     "init_depth": (3, 6),
     "max_depth": 20,
+    "max_size": None,
     "const_range": (-1.0, 1.0),
     "require_all_features": True,
     "seed_programs": None,
@@ -100,6 +102,7 @@ PAPER_SETTINGS: dict = {
     "metric": "sse",
     "init_depth": (3, 10),
     "max_depth": 20,
+    "max_size": None,
     "elitism": 0.2,
     "selection": "roulette",
     "p_crossover": 0.9,
@@ -120,7 +123,8 @@ def _int_pair(value, name: str) -> tuple[int, int]:
     return int(value[0]), int(value[1])
 
 
-def parse_seed_programs(seed_programs, feature_names, function_set: FunctionSet, max_depth):
+def parse_seed_programs(seed_programs, feature_names, function_set: FunctionSet, max_depth,
+                        max_size=None):
     """Programs of prior knowledge, parsed with the estimator's feature names."""
     programs = []
     for text in seed_programs or ():
@@ -134,6 +138,11 @@ def parse_seed_programs(seed_programs, feature_names, function_set: FunctionSet,
             raise ValueError(
                 f"Seed program {text!r} has {program.depth} levels, more than "
                 f"max_depth={max_depth}."
+            )
+        if max_size is not None and program.size > max_size:
+            raise ValueError(
+                f"Seed program {text!r} has {program.size} nodes, more than "
+                f"max_size={max_size}."
             )
         programs.append(program)
     return programs
@@ -177,6 +186,7 @@ def build_config(params: dict, n_features: int) -> EvolutionConfig:
         generations=params["generations"],
         init_depth=(low, high),
         max_depth=params["max_depth"],
+        max_size=params["max_size"],
         const_range=const_range,
         require_all_features=params["require_all_features"],
         elitism=params["elitism"],

@@ -106,8 +106,8 @@ class GPSystemIdentifier(RegressorMixin, BaseEstimator):
     time_column : str or None, default="time"
         Time column of DataFrame records, used for the sampling period when present.
     population_size, generations, n_runs, function_set, metric, parsimony_coefficient, \
-init_depth, max_depth, const_range, require_all_features, seed_programs, elitism, selection, \
-tournament_size, p_crossover, p_subtree_mutation, p_hoist_mutation, p_point_mutation, \
+init_depth, max_depth, max_size, const_range, require_all_features, seed_programs, elitism, \
+selection, tournament_size, p_crossover, p_subtree_mutation, p_hoist_mutation, p_point_mutation, \
 p_point_replace, linear_scaling, const_optimization_share, const_optimization_max_nfev, \
 fitness_threshold, n_iter_no_change, tol, model_selection, n_jobs, random_state, verbose
         The GP settings, with the meaning and defaults of :class:`~skgp_ehsi.GPRegressor`.
@@ -225,6 +225,7 @@ fitness_threshold, n_iter_no_change, tol, model_selection, n_jobs, random_state,
         parsimony_coefficient=0.0,
         init_depth=(3, 6),
         max_depth=20,
+        max_size=None,
         const_range=(-1.0, 1.0),
         require_all_features=True,
         seed_programs=None,
@@ -271,6 +272,7 @@ fitness_threshold, n_iter_no_change, tol, model_selection, n_jobs, random_state,
         self.parsimony_coefficient = parsimony_coefficient
         self.init_depth = init_depth
         self.max_depth = max_depth
+        self.max_size = max_size
         self.const_range = const_range
         self.require_all_features = require_all_features
         self.seed_programs = seed_programs
@@ -380,7 +382,7 @@ fitness_threshold, n_iter_no_change, tol, model_selection, n_jobs, random_state,
     def _evolve(self, config, layout, trajectories, names, seed):
         data = one_step_data(trajectories, layout)
         seeds = parse_seed_programs(self.seed_programs, names, config.function_set,
-                                    config.max_depth)
+                                    config.max_depth, config.max_size)
         printer = GenerationPrinter(self.n_runs, config.generations) if self.verbose else None
         common = dict(seeds=seeds, n_jobs=self.n_jobs,
                       callback_factory=printer.for_run if printer else None)

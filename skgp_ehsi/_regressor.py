@@ -73,6 +73,10 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         trees of hundreds of nodes, so the default is shallower.
     max_depth : int, default=20
         Deepest tree allowed; deeper offspring are refused and the operator retries.
+    max_size : int or None, default=None
+        Largest tree allowed, in nodes; larger offspring are refused and the operator
+        retries, as for ``max_depth``. None: no limit beyond the depth (the paper's rule).
+        Initial trees are bounded by ``init_depth`` only.
     const_range : (float, float) or None, default=(-1.0, 1.0)
         Range of random constants; None for no constants.
     require_all_features : bool, default=True
@@ -187,6 +191,7 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         parsimony_coefficient=0.0,
         init_depth=(3, 6),
         max_depth=20,
+        max_size=None,
         const_range=(-1.0, 1.0),
         require_all_features=True,
         seed_programs=None,
@@ -218,6 +223,7 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         self.parsimony_coefficient = parsimony_coefficient
         self.init_depth = init_depth
         self.max_depth = max_depth
+        self.max_size = max_size
         self.const_range = const_range
         self.require_all_features = require_all_features
         self.seed_programs = seed_programs
@@ -268,7 +274,7 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         config = build_config(params, X.shape[1])
         check_error_is_finite(config.fitness, y, sample_weight)
         seeds = parse_seed_programs(
-            self.seed_programs, names, config.function_set, config.max_depth
+            self.seed_programs, names, config.function_set, config.max_depth, config.max_size
         )
         continuing = self.warm_start and hasattr(self, "_run_states")
         if continuing:

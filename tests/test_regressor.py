@@ -140,6 +140,15 @@ def test_custom_function_and_metric():
     assert model.best_error_ < 1e-12 and "cube" in model.expression_
 
 
+def test_max_size_bounds_every_evolved_program():
+    X, y = _x0x1_tanh(100, 3)
+    model = GPRegressor(population_size=60, generations=6, init_depth=(2, 3), max_size=9,
+                        random_state=0).fit(X, y)
+    sizes = [p.size for p in model._run_states[0].programs]
+    assert max(sizes) <= 9
+    assert model.pareto_front_["complexity"].max() <= 9
+
+
 @pytest.mark.parametrize(
     ("params", "message"),
     [
@@ -152,6 +161,8 @@ def test_custom_function_and_metric():
         (dict(tournament_size=100, population_size=10), "tournament_size"),
         (dict(population_size=1), "population_size"),
         (dict(selection="rank"), "selection"),
+        (dict(max_size=0), "max_size"),
+        (dict(seed_programs=["x0 * x1 + x2"], max_size=3), "5 nodes, more than max_size=3"),
     ],
 )
 def test_bad_parameters_are_named(params, message):

@@ -40,6 +40,7 @@ class EvolutionConfig:
     generations: int = 50
     init_depth: tuple[int, int] = (3, 10)
     max_depth: int = 20
+    max_size: int | None = None
     const_range: tuple[float, float] | None = (-1.0, 1.0)
     require_all_features: bool = True
     elitism: float = 0.2
@@ -270,10 +271,12 @@ def _breed(state: RunState, config: EvolutionConfig) -> np.ndarray:
         parent = state.programs[parents[2 * k]]
         op = operators[k]
         if op == 0:
-            child = crossover(rng, parent, state.programs[parents[2 * k + 1]], config.max_depth)
+            child = crossover(rng, parent, state.programs[parents[2 * k + 1]], config.max_depth,
+                              max_size=config.max_size)
         elif op == 1:
             child = subtree_mutation(
-                rng, parent, config.function_set, config.terminals, config.max_depth
+                rng, parent, config.function_set, config.terminals, config.max_depth,
+                max_size=config.max_size,
             )
         elif op == 2:
             child = hoist_mutation(rng, parent)

@@ -1,8 +1,9 @@
 """Crossover and mutations. Each returns a new program and never alters its inputs.
 
-An offspring deeper than ``max_depth`` is refused and the operator retries with other nodes, up
-to ``max_retries`` times, as Bamshad et al. (2015) describe; if every try is too deep the parent
-is returned unchanged (the operation degrades to reproduction).
+An offspring deeper than ``max_depth`` (or, when given, larger than ``max_size`` nodes) is refused
+and the operator retries with other nodes, up to ``max_retries`` times, as Bamshad et al. (2015)
+describe for the depth; if every try is refused the parent is returned unchanged (the operation
+degrades to reproduction).
 """
 
 from __future__ import annotations
@@ -30,6 +31,10 @@ def _random_node(rng: np.random.Generator, program: Program) -> int:
     return int(terminals[rng.integers(terminals.size)])
 
 
+def _fits(parent: Program, start: int, end: int, donor_size: int, max_size: int | None) -> bool:
+    return max_size is None or parent.size - (end - start) + donor_size <= max_size
+
+
 def _depth_after_replacement(
     depths: np.ndarray, start: int, end: int, donor_depth: int
 ) -> int:
@@ -43,13 +48,16 @@ def _graft(
     donor_source,
     max_depth: int,
     max_retries: int,
+    max_size: int | None,
 ) -> Program:
     depths = parent.node_depths()
     for _ in range(max_retries):
         start = _random_node(rng, parent)
         end = parent.subtree_end(start)
         donor = donor_source()
-        if _depth_after_replacement(depths, start, end, donor.depth) <= max_depth:
+        if _depth_after_replacement(depths, start, end, donor.depth) <= max_depth and _fits(
+            parent, start, end, donor.size, max_size
+        ):
             return parent.replace_subtree(start, donor)
     return parent
 
@@ -60,6 +68,7 @@ def crossover(
     other: Program,
     max_depth: int,
     max_retries: int = MAX_RETRIES,
+    max_size: int | None = None,
 ) -> Program:
     """Subtree crossover: a random subtree of ``parent`` replaced by one of ``other``."""
     depths = parent.node_depths()
@@ -74,7 +83,9 @@ def crossover(
         donor_depth = int(other_depths[donor_start:donor_end].max()) - int(
             other_depths[donor_start]
         ) + 1
-        if _depth_after_replacement(depths, start, end, donor_depth) <= max_depth:
+        if _depth_after_replacement(depths, start, end, donor_depth) <= max_depth and _fits(
+            parent, start, end, donor_end - donor_start, max_size
+        ):
             return parent.replace_slice(
                 start, end, other.codes[donor_start:donor_end],
                 other.constants[donor_start:donor_end], other_depths[donor_start:donor_end],
@@ -89,6 +100,7 @@ def subtree_mutation(
     terminals: TerminalSpec,
     max_depth: int,
     max_retries: int = MAX_RETRIES,
+    max_size: int | None = None,
 ) -> Program:
     """A random subtree of ``parent`` replaced by a new random 'grow' subtree."""
 
@@ -96,7 +108,7 @@ def subtree_mutation(
         depth = int(rng.integers(MUTATION_DEPTH[0], MUTATION_DEPTH[1] + 1))
         return random_tree(rng, depth, "grow", function_set, terminals, binary_top_levels=0)
 
-    return _graft(rng, parent, donor, max_depth, max_retries)
+    return _graft(rng, parent, donor, max_depth, max_retries, max_size)
 
 
 def point_mutation(

@@ -35,6 +35,30 @@ def test_operators_keep_programs_valid_and_within_max_depth(seed, max_depth):
     assert (a.key(), b.key()) == before  # parents untouched
 
 
+@settings(max_examples=150, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), max_size=st.integers(1, 40))
+def test_growing_operators_respect_max_size_or_return_the_parent(seed, max_size):
+    rng = np.random.default_rng(seed)
+    a = random_tree(rng, int(rng.integers(1, 6)), "grow", FS, TERMINALS)
+    b = random_tree(rng, int(rng.integers(1, 7)), "full", FS, TERMINALS)
+    for child in (
+        crossover(rng, a, b, 20, max_size=max_size),
+        subtree_mutation(rng, a, FS, TERMINALS, 20, max_size=max_size),
+    ):
+        Program(child.codes, child.constants, FS)
+        assert child.size <= max_size or child is a
+
+
+def test_max_size_changes_what_crossover_may_build():
+    parent = parse("x0 + x1", function_set=FS)
+    donor = parse("tanh(x0 * x1 + x2) - x1 * x2", function_set=FS)
+    unlimited = [crossover(np.random.default_rng(k), parent, donor, 20) for k in range(30)]
+    assert max(child.size for child in unlimited) > 5
+    limited = [crossover(np.random.default_rng(k), parent, donor, 20, max_size=5)
+               for k in range(30)]
+    assert all(child.size <= 5 for child in limited)
+
+
 def test_crossover_refuses_too_deep_offspring_and_falls_back_to_the_parent():
     rng = np.random.default_rng(0)
     parent = parse("x0 + x1", function_set=FS)
