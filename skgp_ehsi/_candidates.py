@@ -76,6 +76,16 @@ def prior_knowledge_seeds(X: np.ndarray, increment: np.ndarray) -> list[str]:
     -------
     seeds : list of str
         Infix programs of ``x1, x2, x3``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> X = rng.normal(size=(200, 3))
+    >>> increment = 0.01 * X[:, 2] - 0.002 * X[:, 0]
+    >>> seeds = prior_knowledge_seeds(X, increment)
+    >>> len(seeds), "tanh" in seeds[1], "x1 * x3" in seeds[2]
+    (3, True, True)
     """
     X = np.asarray(X, dtype=float)
     speed_scale = float(np.max(np.abs(X[:, 1]))) or 1.0

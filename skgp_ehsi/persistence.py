@@ -283,6 +283,10 @@ def from_json(text: str) -> GPRegressor | GPSystemIdentifier:
     ModelFileError
         If the text is not complete JSON, not a model file, of a newer format, or its checksum
         or its program does not match its content.
+
+    Examples
+    --------
+    See :func:`to_json`.
     """
     payload = _read_document(text)
     kind = payload.get("estimator")
@@ -398,6 +402,21 @@ def save_model(estimator: GPRegressor | GPSystemIdentifier, path: str | os.PathL
         A fitted estimator.
     path : str or path-like
         Destination file, conventionally ``*.json``.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> from skgp_ehsi import GPRegressor, load_model, save_model
+    >>> X = np.linspace(-1, 1, 40).reshape(-1, 2)
+    >>> model = GPRegressor(population_size=20, generations=2, random_state=0)
+    >>> model = model.fit(X, X[:, 0] * X[:, 1])
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = os.path.join(folder, "model.json")
+    ...     save_model(model, path)
+    ...     loaded = load_model(path)
+    >>> loaded.expression_ == model.expression_
+    True
     """
     text = to_json(estimator)
     path = os.fspath(path)
@@ -422,6 +441,10 @@ def load_model(path: str | os.PathLike) -> GPRegressor | GPSystemIdentifier:
     Returns
     -------
     estimator : GPRegressor or GPSystemIdentifier
+
+    Examples
+    --------
+    See :func:`save_model`.
     """
     with open(os.fspath(path), encoding="utf-8") as stream:
         text = stream.read()

@@ -38,7 +38,35 @@ def speed_step(
     sampling_period: float,
     alpha: float,
 ) -> float | np.ndarray:
-    """One step of the causal speed estimate: filtered backward difference."""
+    """One step of the causal speed estimate: filtered backward difference.
+
+    The recursion of :func:`derive_speed`, for simulators that produce one position at a time:
+    ``alpha * previous_speed + (1 - alpha) * (position - previous_position) / sampling_period``.
+
+    Parameters
+    ----------
+    previous_speed, previous_position, position : float or ndarray
+        The estimate and the position at the previous sample, and the new position.
+    sampling_period : float
+        Sampling period [s].
+    alpha : float
+        Filter coefficient (:func:`filter_coefficient`); 0 is a plain backward difference.
+
+    Returns
+    -------
+    speed : float or ndarray
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> position = np.array([0.0, 0.01, 0.03, 0.06])
+    >>> speed, by_step = derive_speed(position, 0.01, 0.02), [0.0]
+    >>> alpha = filter_coefficient(0.01, 0.02)
+    >>> for k in range(1, 4):
+    ...     by_step.append(speed_step(by_step[-1], position[k - 1], position[k], 0.01, alpha))
+    >>> bool(np.allclose(by_step, speed))
+    True
+    """
     raw = (position - previous_position) / sampling_period
     return alpha * previous_speed + (1.0 - alpha) * raw
 
