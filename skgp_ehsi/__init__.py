@@ -8,6 +8,7 @@ JSON model files (:func:`save_model`, :func:`load_model`, :func:`to_json`, :func
 from ._gp_params import PAPER_SETTINGS
 from ._identifier import GPSystemIdentifier
 from ._regressor import FitInterruptedWarning, GPRegressor, NonFinitePredictionWarning
+from ._results import SingularModelWarning
 from .gp.fitness import make_fitness
 from .gp.parse import ExpressionSyntaxError, parse
 from .gp.primitives import make_function
@@ -23,6 +24,7 @@ __all__ = [
     "GPSystemIdentifier",
     "ModelFileError",
     "NonFinitePredictionWarning",
+    "SingularModelWarning",
     "__version__",
     "from_json",
     "load_model",

@@ -30,6 +30,7 @@ from ._results import (
     merged_front,
     scaled_program,
     select_from_front,
+    warn_if_poles,
 )
 from .dynamics import SimulationDivergedWarning, filter_coefficient, speed_step
 from .gp.primitives import DEFAULT_FUNCTION_SET
@@ -106,11 +107,15 @@ class GPSystemIdentifier(RegressorMixin, BaseEstimator):
     time_column : str or None, default="time"
         Time column of DataFrame records, used for the sampling period when present.
     population_size, generations, n_runs, function_set, metric, parsimony_coefficient, \
-init_depth, max_depth, max_size, const_range, require_all_features, seed_programs, elitism, \
-selection, tournament_size, p_crossover, p_subtree_mutation, p_hoist_mutation, p_point_mutation, \
-p_point_replace, linear_scaling, const_optimization_share, const_optimization_max_nfev, \
-fitness_threshold, n_iter_no_change, tol, model_selection, n_jobs, random_state, verbose
-        The GP settings, with the meaning and defaults of :class:`~skgp_ehsi.GPRegressor`.
+init_depth, max_depth, max_size, singularity_check, const_range, require_all_features, \
+seed_programs, elitism, selection, tournament_size, p_crossover, p_subtree_mutation, \
+p_hoist_mutation, p_point_mutation, p_point_replace, linear_scaling, const_optimization_share, \
+const_optimization_max_nfev, fitness_threshold, n_iter_no_change, tol, model_selection, n_jobs, \
+random_state, verbose
+        The GP settings, with the meaning and defaults of :class:`~skgp_ehsi.GPRegressor`,
+        except ``max_size=None`` and ``model_selection="accuracy"``: the free-run results in
+        ``benchmarks/results/freerun.md`` were measured with these, and the regressor's
+        defaults were chosen on static benchmark problems.
         Under a simulation fitness, ``metric`` is computed on the simulated outputs, and
         linear scaling and constant fitting stay one-step least squares (see Notes).
         ``seed_programs`` use the names of ``feature_names_``.
@@ -226,6 +231,7 @@ fitness_threshold, n_iter_no_change, tol, model_selection, n_jobs, random_state,
         init_depth=(3, 6),
         max_depth=20,
         max_size=None,
+        singularity_check=True,
         const_range=(-1.0, 1.0),
         require_all_features=True,
         seed_programs=None,
@@ -273,6 +279,7 @@ fitness_threshold, n_iter_no_change, tol, model_selection, n_jobs, random_state,
         self.init_depth = init_depth
         self.max_depth = max_depth
         self.max_size = max_size
+        self.singularity_check = singularity_check
         self.const_range = const_range
         self.require_all_features = require_all_features
         self.seed_programs = seed_programs
@@ -401,6 +408,8 @@ fitness_threshold, n_iter_no_change, tol, model_selection, n_jobs, random_state,
     def _keep(self, states, names) -> None:
         state = states[best_run(states)]
         front = merged_front(states)
+        if front:
+            warn_if_poles(states)
         if not front:
             raise ValueError(
                 f"No program reached a finite {self.fitness} error in {state.n_generations} "

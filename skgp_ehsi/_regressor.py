@@ -21,6 +21,7 @@ from ._results import (
     runs_frame,
     scaled_program,
     select_from_front,
+    warn_if_poles,
 )
 from ._validation import check_error_is_finite, validate_fit_input, validate_predict_input
 from .gp.evaluate import evaluate, feature_rows
@@ -73,10 +74,19 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         trees of hundreds of nodes, so the default is shallower.
     max_depth : int, default=20
         Deepest tree allowed; deeper offspring are refused and the operator retries.
-    max_size : int or None, default=None
-        Largest tree allowed, in nodes; larger offspring are refused and the operator
-        retries, as for ``max_depth``. None: no limit beyond the depth (the paper's rule).
-        Initial trees are bounded by ``init_depth`` only.
+    max_size : int or None, default=50
+        Largest tree allowed, in nodes (before linear scaling adds its two constants);
+        larger offspring are refused and the operator retries, as for ``max_depth``. None: no
+        limit beyond the depth (the paper's rule, in :data:`PAPER_SETTINGS`). Initial trees
+        are bounded by ``init_depth`` only. 50 is Operon's default ``max_length``; on the
+        benchmark problems it cut the median model from about 100 nodes to 35 and raised the
+        test R^2 (``benchmarks/``).
+    singularity_check : bool, default=True
+        Report only programs whose output interval arithmetic bounds on the box of the
+        training inputs (Keijzer 2003): a protected division by, or a logarithm of, a subtree
+        whose range there includes zero is a pole between the samples, where predictions run
+        off to huge values. Such programs still evolve; they are kept out of the Pareto front
+        and so out of the reported model. See :mod:`skgp_ehsi.gp.intervals`.
     const_range : (float, float) or None, default=(-1.0, 1.0)
         Range of random constants; None for no constants.
     require_all_features : bool, default=True
@@ -115,9 +125,12 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         Stop after this many generations without an improvement larger than ``tol``.
     tol : float, default=0.0
         Improvement that counts for ``n_iter_no_change``.
-    model_selection : {"accuracy", "best"}, default="accuracy"
+    model_selection : {"accuracy", "best"}, default="best"
         Report the most accurate program, or the best accuracy-for-complexity trade-off of the
-        Pareto front (see ``pareto_front_``).
+        Pareto front (see ``pareto_front_``): among the programs within 1.5 times the lowest
+        training error, the one whose error falls most steeply with complexity (PySR's
+        default criterion). ``"best"`` resists fitting noise with bloat; ``"accuracy"`` is
+        the paper's choice (in :data:`PAPER_SETTINGS`).
     n_jobs : int, default=None
         Joblib workers: independent runs in parallel when ``n_runs > 1``, otherwise batches of
         programs scored in parallel (serial when the problem is too small to pay off). The
@@ -191,7 +204,8 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         parsimony_coefficient=0.0,
         init_depth=(3, 6),
         max_depth=20,
-        max_size=None,
+        max_size=50,
+        singularity_check=True,
         const_range=(-1.0, 1.0),
         require_all_features=True,
         seed_programs=None,
@@ -209,7 +223,7 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         fitness_threshold=None,
         n_iter_no_change=None,
         tol=0.0,
-        model_selection="accuracy",
+        model_selection="best",
         n_jobs=None,
         random_state=None,
         verbose=0,
@@ -224,6 +238,7 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         self.init_depth = init_depth
         self.max_depth = max_depth
         self.max_size = max_size
+        self.singularity_check = singularity_check
         self.const_range = const_range
         self.require_all_features = require_all_features
         self.seed_programs = seed_programs
@@ -294,6 +309,8 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         chosen = best_run(states)
         state = states[chosen]
         front = merged_front(states)
+        if front:
+            warn_if_poles(states)
         if not front:
             metric = getattr(self.metric, "name", self.metric)
             raise ValueError(

@@ -7,6 +7,7 @@ translation lives here so that every estimator reports in the same shape.
 from __future__ import annotations
 
 import re
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -17,13 +18,17 @@ from .gp.primitives import BUILTIN_PRIMITIVES, FunctionSet
 from .gp.program import CONSTANT, Program
 
 __all__ = [
+    "SingularModelWarning",
     "expression_names",
+    "front_has_poles",
     "history_frame",
+    "merged_front",
     "pareto_frame",
     "runs_frame",
     "scaled_program",
     "select_from_front",
     "unique_name",
+    "warn_if_poles",
 ]
 
 EXPRESSION_PRECISION = 6
@@ -108,12 +113,40 @@ def runs_frame(states: Sequence[RunState], names: Sequence[str]) -> pd.DataFrame
     return pd.DataFrame(rows).set_index("run")
 
 
+class SingularModelWarning(UserWarning):
+    """The reported model has a pole on the box of the training inputs: no program of the fit
+    was bounded there by interval arithmetic (see ``singularity_check``)."""
+
+
+def warn_if_poles(states: Sequence[RunState], stacklevel: int = 3) -> None:
+    if front_has_poles(states):
+        warnings.warn(
+            "Every program on the Pareto front has a pole (a division by, or a log of, a "
+            "subtree whose range includes 0) on the box of the training inputs, so the "
+            "reported model may predict huge values between the samples. Run longer, or "
+            "leave div, inv and log out of function_set.",
+            SingularModelWarning, stacklevel=stacklevel,
+        )
+
+
+def front_has_poles(states: Sequence[RunState]) -> bool:
+    """True if no run archived a program bounded on the training box (see
+    :class:`~skgp_ehsi.gp.pareto.ParetoArchive`)."""
+    return all(not state.pareto.best_by_size for state in states) and any(
+        state.pareto.front_has_poles for state in states
+    )
+
+
 def merged_front(states: Sequence[RunState]) -> list[tuple[Program, float, float, float]]:
+    """The Pareto front of all runs: of their bounded programs, or if there are none, of the
+    programs with poles."""
     from .gp.pareto import ParetoArchive
 
+    poles = front_has_poles(states)
     archive = ParetoArchive()
     for state in states:
-        entries = list(state.pareto.best_by_size.values())
+        slots = state.pareto.with_poles_by_size if poles else state.pareto.best_by_size
+        entries = list(slots.values())
         if entries:
             programs, losses, intercepts, slopes = zip(*entries, strict=True)
             archive.update(programs, np.array(losses), np.array(intercepts), np.array(slopes))

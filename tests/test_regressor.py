@@ -201,3 +201,21 @@ def test_zero_jobs_is_refused_by_the_parameter_table():
     X, y = _x0x1_tanh(50, 3)
     with pytest.raises(ValueError, match="'n_jobs' parameter"):
         GPRegressor(n_jobs=0, population_size=10, generations=1).fit(X, y)
+
+
+def test_singularity_check_keeps_a_pole_between_the_samples_out_of_the_model():
+    from skgp_ehsi.gp.intervals import is_bounded
+
+    # 1 / x0 sampled away from 0 on both sides: the box of the inputs spans the pole.
+    rng = np.random.default_rng(0)
+    x0 = np.concatenate([rng.uniform(-2, -0.5, 50), rng.uniform(0.5, 2, 50)])
+    X = np.column_stack([x0, rng.uniform(-1, 1, 100)])
+    y = 1.0 / x0
+    params = dict(population_size=200, generations=10, function_set=("add", "mul", "div"),
+                  require_all_features=False, random_state=0)
+    free = GPRegressor(singularity_check=False, **params).fit(X, y)
+    checked = GPRegressor(**params).fit(X, y)
+    box = X.min(axis=0), X.max(axis=0)
+    assert free.score(X, y) > 0.999 and not is_bounded(free.program_, *box)
+    assert is_bounded(checked.program_, *box)
+    assert checked.pareto_front_["program"].map(lambda p: is_bounded(p, *box)).all()

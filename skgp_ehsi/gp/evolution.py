@@ -20,7 +20,7 @@ import numpy as np
 from .fitness import Fitness
 from .init import TerminalSpec, initial_population
 from .parallel import FitData, Scorer, ScoreSettings
-from .pareto import ParetoArchive
+from .pareto import InputBox, ParetoArchive
 from .primitives import FunctionSet
 from .program import Program
 from .selection import elite_indices, roulette_probabilities, select_roulette, select_tournament
@@ -58,6 +58,7 @@ class EvolutionConfig:
     fitness_threshold: float | None = None
     n_iter_no_change: int | None = None
     tol: float = 0.0
+    singularity_check: bool = True
 
     @property
     def terminals(self) -> TerminalSpec:
@@ -224,7 +225,7 @@ def _record(state: RunState, config: EvolutionConfig, started: float) -> None:
 
 
 def _initial_state(
-    config: EvolutionConfig, rng: np.random.Generator, seeds: Sequence[Program]
+    config: EvolutionConfig, rng: np.random.Generator, seeds: Sequence[Program], data: FitData
 ) -> RunState:
     programs = initial_population(
         rng, config.population_size, config.init_depth, config.function_set,
@@ -242,7 +243,7 @@ def _initial_state(
         best_loss=np.inf,
         best_intercept=0.0,
         best_slope=1.0,
-        pareto=ParetoArchive(),
+        pareto=ParetoArchive(InputBox.of_rows(data.rows) if config.singularity_check else None),
     )
 
 
@@ -332,7 +333,7 @@ def evolve(
     try:
         if state is None:
             started = time.perf_counter()
-            state = _initial_state(config, rng, seeds)
+            state = _initial_state(config, rng, seeds, data)
             everyone = np.arange(len(state.programs))
             generation.score(state, everyone)
             generation.optimise_constants(state, everyone)

@@ -3,16 +3,40 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
+from .intervals import is_bounded
 from .program import Program
 
-__all__ = ["ParetoArchive"]
+__all__ = ["InputBox", "ParetoArchive"]
+
+
+@dataclass(frozen=True)
+class InputBox:
+    """The range of every input seen in training; a program is admissible if interval
+    arithmetic bounds its output on the box (:func:`~skgp_ehsi.gp.intervals.is_bounded`)."""
+
+    lows: np.ndarray
+    highs: np.ndarray
+
+    @classmethod
+    def of_rows(cls, rows: np.ndarray) -> InputBox:
+        """The box of feature rows (n_features, n_samples)."""
+        return cls(np.min(rows, axis=1), np.max(rows, axis=1))
+
+    def admits(self, program: Program) -> bool:
+        return is_bounded(program, self.lows, self.highs)
 
 
 class ParetoArchive:
     """For every complexity (program size) seen, the lowest-loss program of that size.
+
+    With a ``box``, programs bounded on it are archived apart from the others: the front, and
+    the model reported from it, has no pole inside the training range, unless no program
+    of the run was bounded (then the front is that of the unbounded ones, and
+    ``front_has_poles`` is True).
 
     Examples
     --------
@@ -24,8 +48,10 @@ class ParetoArchive:
     [('x0', 1.0), ('x0 * x1', 0.5)]
     """
 
-    def __init__(self) -> None:
+    def __init__(self, box: InputBox | None = None) -> None:
+        self.box = box
         self.best_by_size: dict[int, tuple[Program, float, float, float]] = {}
+        self.with_poles_by_size: dict[int, tuple[Program, float, float, float]] = {}
 
     def update(
         self,
@@ -39,17 +65,30 @@ class ParetoArchive:
         ):
             if not np.isfinite(loss):
                 continue
+            entry = (program, float(loss), float(intercept), float(slope))
             current = self.best_by_size.get(program.size)
-            if current is None or loss < current[1]:
-                self.best_by_size[program.size] = (
-                    program, float(loss), float(intercept), float(slope)
-                )
+            if current is not None and loss >= current[1]:
+                continue
+            # The interval check runs only for a program that would take a slot: a handful
+            # per generation.
+            if self.box is None or self.box.admits(program):
+                self.best_by_size[program.size] = entry
+            elif not self.best_by_size:
+                slot = self.with_poles_by_size.get(program.size)
+                if slot is None or loss < slot[1]:
+                    self.with_poles_by_size[program.size] = entry
+
+    @property
+    def front_has_poles(self) -> bool:
+        """True if no bounded program was archived, so the front is of programs with poles."""
+        return not self.best_by_size and bool(self.with_poles_by_size)
 
     def front(self) -> list[tuple[Program, float, float, float]]:
         """Non-dominated entries, by increasing size and strictly decreasing loss."""
+        entries = self.with_poles_by_size if self.front_has_poles else self.best_by_size
         front, best = [], np.inf
-        for size in sorted(self.best_by_size):
-            entry = self.best_by_size[size]
+        for size in sorted(entries):
+            entry = entries[size]
             if entry[1] < best:
                 front.append(entry)
                 best = entry[1]

@@ -68,7 +68,7 @@ def _switched(state: RunState, scorer, fitness_name: str) -> RunState:
     intercepts = np.array([a for _, _, a, _ in results], dtype=float)
     slopes = np.array([b for _, _, _, b in results], dtype=float)
     best = int(np.argmin(losses))
-    pareto = ParetoArchive()
+    pareto = ParetoArchive(state.pareto.box)
     pareto.update(state.programs, losses, intercepts, slopes)
     new = replace(
         state,

@@ -1,0 +1,183 @@
+"""Interval arithmetic over the box of the training inputs: does a program have a pole there?
+
+A protected division returns 1 where its denominator is within 1e-6 of zero, so a program like
+``sin(x0) / cos(x0)`` evaluates to finite numbers on every training sample and may fit them
+well, yet between the samples it runs off to +-inf wherever ``cos(x0)`` crosses zero; a test
+point near ``pi/2`` then gets a prediction of millions. Keijzer (2003), "Improving symbolic
+regression with interval arithmetic and linear scaling" (EuroGP), proposed checking every
+program by interval arithmetic on the range of each input seen in training and rejecting those
+whose output bounds are not finite. :func:`output_bounds` is that check.
+
+The bounds are conservative (each input varies independently, and repeated subtrees are
+treated as unrelated except for ``a * a``, ``a - a`` and ``a / a``), so a bounded program may
+be flagged; a flagged-free program is bounded on the whole box. Primitives without an interval
+rule (custom functions) make the bounds unknown, and :func:`output_bounds` returns None.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from .primitives import BUILTIN_PRIMITIVES, EXP_CLIP, PROTECTION_THRESHOLD
+from .program import CONSTANT, Program
+
+__all__ = ["INTERVAL_RULES", "is_bounded", "output_bounds"]
+
+Interval = tuple[float, float]
+_UNBOUNDED = (-math.inf, math.inf)
+
+
+def _checked(low: float, high: float) -> Interval:
+    if math.isnan(low) or math.isnan(high):
+        return _UNBOUNDED
+    return low, high
+
+
+def _mul(a: Interval, b: Interval) -> Interval:
+    if a == _UNBOUNDED or b == _UNBOUNDED:
+        return _UNBOUNDED
+    products = [a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1]]
+    return _checked(min(products), max(products))
+
+
+def _square(a: Interval) -> Interval:
+    low, high = a
+    if low <= 0.0 <= high:
+        return 0.0, max(low * low, high * high)
+    return _checked(min(low * low, high * high), max(low * low, high * high))
+
+
+def _magnitude(a: Interval) -> Interval:
+    low, high = a
+    if low <= 0.0 <= high:
+        return 0.0, max(-low, high)
+    return min(abs(low), abs(high)), max(abs(low), abs(high))
+
+
+def _div(a: Interval, b: Interval) -> Interval:
+    low, high = b
+    if high < PROTECTION_THRESHOLD and low > -PROTECTION_THRESHOLD:
+        return 1.0, 1.0  # always inside the protected band
+    if low <= 0.0 <= high:
+        return _UNBOUNDED  # the denominator crosses zero: a pole inside the box
+    return _mul(a, (1.0 / high, 1.0 / low))
+
+
+def _log(a: Interval) -> Interval:
+    low, high = _magnitude(a)
+    if low <= 0.0:
+        return _UNBOUNDED
+    return math.log(low), math.log(high)
+
+
+def _monotone(function: Callable[[float], float]) -> Callable[[Interval], Interval]:
+    def rule(a: Interval) -> Interval:
+        return _checked(function(a[0]), function(a[1]))
+
+    return rule
+
+
+def _exp(value: float) -> float:
+    return math.exp(min(value, EXP_CLIP))
+
+
+#: Interval rule of each built-in primitive, by name: (arity, rule).
+INTERVAL_RULES: dict[str, Callable[..., Interval]] = {
+    "add": lambda a, b: _checked(a[0] + b[0], a[1] + b[1]),
+    "sub": lambda a, b: _checked(a[0] - b[1], a[1] - b[0]),
+    "mul": _mul,
+    "div": _div,
+    "inv": lambda a: _div((1.0, 1.0), a),
+    "neg": lambda a: (-a[1], -a[0]),
+    "square": _square,
+    "sqrt": lambda a: tuple(math.sqrt(v) for v in _magnitude(a)),
+    "log": _log,
+    "exp": _monotone(_exp),
+    "sin": lambda a: (-1.0, 1.0),
+    "cos": lambda a: (-1.0, 1.0),
+    "tanh": _monotone(math.tanh),
+    "abs": _magnitude,
+}
+
+# Binary rules for two identical arguments, where independent intervals would lose everything.
+_SAME_ARGUMENTS = {
+    "mul": _square,
+    "sub": lambda a: (0.0, 0.0),
+    "div": lambda a: (1.0, 1.0),  # a / a is 1, and so is the protected value
+}
+
+
+def output_bounds(program: Program, lows: np.ndarray, highs: np.ndarray) -> Interval | None:
+    """Bounds of ``program``'s output when input ``i`` ranges over ``[lows[i], highs[i]]``.
+
+    Parameters
+    ----------
+    program : Program
+    lows, highs : ndarray of shape (n_features,)
+        The box, usually the smallest and largest training value of each input.
+
+    Returns
+    -------
+    bounds : (float, float) or None
+        ``(low, high)``, infinite where the program has a pole or overflows on the box; None
+        if a primitive has no interval rule.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skgp_ehsi.gp.parse import parse
+    >>> box = np.array([-3.0, 0.5]), np.array([3.0, 2.0])
+    >>> output_bounds(parse("x0 * x0 + x1"), *box)
+    (0.5, 11.0)
+    >>> output_bounds(parse("x1 / x0"), *box)
+    (-inf, inf)
+    """
+    primitives = program.function_set.primitives
+    names = [primitive.name for primitive in primitives]
+    # A custom primitive that reuses a built-in name has no known interval rule.
+    rules = [
+        INTERVAL_RULES.get(p.name) if BUILTIN_PRIMITIVES.get(p.name) is p else None
+        for p in primitives
+    ]
+    codes = program.codes.tolist()
+    arities = program.arities().tolist()
+    constants = program.constants
+    stack: list[tuple[Interval, int, int]] = []  # (interval, start, end) of each subtree
+    for i in range(len(codes) - 1, -1, -1):
+        code = codes[i]
+        if code == CONSTANT:
+            value = float(constants[i])
+            stack.append(((value, value), i, i + 1))
+            continue
+        if code < 0:
+            feature = -code - 2
+            stack.append(((float(lows[feature]), float(highs[feature])), i, i + 1))
+            continue
+        rule = rules[code]
+        if rule is None:
+            return None
+        args = [stack.pop() for _ in range(arities[i])]
+        end = args[-1][2] if args else i + 1
+        if len(args) == 2 and names[code] in _SAME_ARGUMENTS and _same(program, args):
+            interval = _SAME_ARGUMENTS[names[code]](args[0][0])
+        else:
+            interval = rule(*(arg[0] for arg in args))
+        stack.append((interval, i, end))
+    return stack[0][0]
+
+
+def is_bounded(program: Program, lows: np.ndarray, highs: np.ndarray) -> bool:
+    """False if interval arithmetic finds a pole or an overflow on the box; True otherwise
+    (also when a custom primitive leaves the bounds unknown)."""
+    bounds = output_bounds(program, lows, highs)
+    return bounds is None or (math.isfinite(bounds[0]) and math.isfinite(bounds[1]))
+
+
+def _same(program: Program, args) -> bool:
+    (_, a_start, a_end), (_, b_start, b_end) = args
+    return a_end - a_start == b_end - b_start and np.array_equal(
+        program.codes[a_start:a_end], program.codes[b_start:b_end]
+    ) and np.array_equal(program.constants[a_start:a_end], program.constants[b_start:b_end])

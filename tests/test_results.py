@@ -1,0 +1,32 @@
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from skgp_ehsi import SingularModelWarning
+from skgp_ehsi._results import front_has_poles, merged_front, warn_if_poles
+from skgp_ehsi.gp.parse import parse
+from skgp_ehsi.gp.pareto import InputBox, ParetoArchive
+
+BOX = InputBox(np.array([-1.0, -1.0]), np.array([1.0, 1.0]))
+
+
+def _run(*texts_and_losses):
+    archive = ParetoArchive(BOX)
+    for text, loss in texts_and_losses:
+        archive.update([parse(text)], np.array([loss]), np.zeros(1), np.ones(1))
+    return SimpleNamespace(pareto=archive)
+
+
+def test_a_bounded_program_of_any_run_wins_over_poles_of_the_others():
+    runs = [_run(("x1 / x0", 0.1)), _run(("x0 * x1", 0.4), ("x1 / x0", 0.05))]
+    assert not front_has_poles(runs)
+    assert [str(entry[0]) for entry in merged_front(runs)] == ["x0 * x1"]
+
+
+def test_poles_everywhere_are_reported_and_warned_about():
+    runs = [_run(("x1 / x0", 0.1)), _run(("x0 / x1", 0.2))]
+    assert front_has_poles(runs)
+    assert [str(entry[0]) for entry in merged_front(runs)] == ["x1 / x0"]
+    with pytest.warns(SingularModelWarning, match="has a pole"):
+        warn_if_poles(runs)
