@@ -329,15 +329,20 @@ def from_json(text: str) -> GPRegressor | GPSystemIdentifier:
 
     estimator.program_ = program
     estimator.expression_ = program.to_infix(names, EXPRESSION_PRECISION)
+    _set_run_attributes(estimator, model, n_features, feature_names)
+    estimator._expression_names = names
+    estimator._linear_scaling = (raw, intercept, slope)
+    return estimator
+
+
+def _set_run_attributes(estimator, model: dict, n_features: int, feature_names) -> None:
+    """The fitted attributes both estimators share: the run's record and the input names."""
     estimator.best_error_ = _require(model, "best_error", float, "model ")
     estimator.n_generations_ = _require(model, "n_generations", int, "model ")
     estimator.stop_reason_ = _require(model, "stop_reason", str, "model ")
     estimator.n_features_in_ = n_features
     if feature_names is not None:
         estimator.feature_names_in_ = feature_names
-    estimator._expression_names = names
-    estimator._linear_scaling = (raw, intercept, slope)
-    return estimator
 
 
 def _feature_names_in(model: dict, n_features: int):
@@ -381,12 +386,7 @@ def _load_identifier(estimator: GPSystemIdentifier, model: dict) -> GPSystemIden
     estimator._band = (band[0], band[1])
     estimator._record_mode = _require(model, "record_mode", bool, "model ")
     estimator._one_dimensional = _require(model, "one_dimensional", bool, "model ")
-    estimator.best_error_ = _require(model, "best_error", float, "model ")
-    estimator.n_generations_ = _require(model, "n_generations", int, "model ")
-    estimator.stop_reason_ = _require(model, "stop_reason", str, "model ")
-    estimator.n_features_in_ = n_features
-    if feature_names is not None:
-        estimator.feature_names_in_ = feature_names
+    _set_run_attributes(estimator, model, n_features, feature_names)
     return estimator
 
 

@@ -5,8 +5,8 @@ import pytest
 
 from skgp_ehsi import SingularModelWarning
 from skgp_ehsi._results import front_has_poles, merged_front, warn_if_poles
-from skgp_ehsi.gp.parse import parse
 from skgp_ehsi.gp.pareto import InputBox, ParetoArchive
+from skgp_ehsi.gp.parse import parse
 
 BOX = InputBox(np.array([-1.0, -1.0]), np.array([1.0, 1.0]))
 
