@@ -25,6 +25,7 @@ __all__ = [
     "FEATURE_NAMES",
     "FUNCTION_SET",
     "HOLDOUT_BLOCKS",
+    "MAIN_JOB_SETTINGS",
     "HeldOutScore",
     "candidate_programs",
     "held_out_score",
@@ -42,6 +43,12 @@ FEATURE_NAMES = ("x1", "x2", "x3")
 #: saturating shapes (friction, flow limits) that extrapolate sanely beyond the training
 #: command range.
 FUNCTION_SET = ("add", "sub", "mul", "tanh")
+
+#: The main job's GP settings beside its function set. No size limit: the main job was measured
+#: without one (GP 1 beat ARX on both validation records for GP seeds 0-7). With the library's
+#: default ``max_size=50`` it did for 7 of those 8 seeds: on seed 5 a size-limited evolved
+#: program won the held-out tail and lost on ``validation_1`` (15.2 against ARX's 11.2 mrad).
+MAIN_JOB_SETTINGS = {"function_set": FUNCTION_SET, "max_size": None}
 
 # Slope of the regularised Coulomb-friction seed, relative to the largest training speed:
 # tanh(k * x2) reaches 0.76 at 1 % of that speed, a sign function for all but the slowest motion.

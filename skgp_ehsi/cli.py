@@ -21,7 +21,7 @@ from ._gp_params import PAPER_SETTINGS
 from ._regressor import FitInterruptedWarning, GPRegressor
 from ._user_records import ColumnMap, read_user_records, split_record
 from .dynamics import DynamicFeatures
-from .experiment import FUNCTION_SET, ExperimentResult, compare_table, run_experiment
+from .experiment import MAIN_JOB_SETTINGS, ExperimentResult, compare_table, run_experiment
 
 __all__ = ["build_parser", "main"]
 
@@ -127,9 +127,9 @@ def _estimator(args: argparse.Namespace) -> GPRegressor:
               "verbose": 0 if args.quiet else 1}
     if args.paper:
         return GPRegressor(**PAPER_SETTINGS, **common)
-    # The main job's library has no div: see experiment.FUNCTION_SET.
+    # No div in the main job's library, no size limit: see _candidates.MAIN_JOB_SETTINGS.
     return GPRegressor(population_size=args.population, generations=args.generations,
-                       function_set=FUNCTION_SET, **common)
+                       **MAIN_JOB_SETTINGS, **common)
 
 
 def _print_summary(result: ExperimentResult, stream) -> None:

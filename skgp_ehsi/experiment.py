@@ -34,6 +34,7 @@ from sklearn.linear_model import LinearRegression
 from ._candidates import (
     FEATURE_NAMES,
     FUNCTION_SET,
+    MAIN_JOB_SETTINGS,
     candidate_programs,
     prior_knowledge_seeds,
     refine_candidate,
@@ -60,6 +61,7 @@ from .gp.program import Program
 
 __all__ = [
     "FUNCTION_SET",
+    "MAIN_JOB_SETTINGS",
     "ExperimentResult",
     "ModelReport",
     "ProgramModel",
@@ -249,7 +251,7 @@ def run_experiment(
         :func:`~skgp_ehsi.datasets.load_actuator_records` returns), evenly sampled.
     estimator : GPRegressor or None, default=None
         The GP settings (cloned, then fitted on the training record's increments).
-        None means ``GPRegressor(n_runs=4, function_set=FUNCTION_SET, random_state=0)``.
+        None means ``GPRegressor(n_runs=4, random_state=0, **MAIN_JOB_SETTINGS)``.
     features : DynamicFeatures or None, default=None
         How to read the records: columns, speed source and the speed filter's time constant,
         which the free-run simulation re-applies to its own positions (for the bundled data,
@@ -318,7 +320,7 @@ def run_experiment(
     estimator = (
         clone(estimator)
         if estimator is not None
-        else GPRegressor(n_runs=4, function_set=FUNCTION_SET, random_state=0)
+        else GPRegressor(n_runs=4, random_state=0, **MAIN_JOB_SETTINGS)
     )
     seeds = prior_knowledge_seeds(X_train, increment_train) if prior_knowledge else []
     available = {f if isinstance(f, str) else f.name for f in estimator.function_set}

@@ -8,6 +8,7 @@ from skgp_ehsi.dynamics import DynamicFeatures
 from skgp_ehsi.experiment import (
     FEATURE_NAMES,
     FUNCTION_SET,
+    MAIN_JOB_SETTINGS,
     _one_step_data,
     prior_knowledge_seeds,
     run_experiment,
@@ -20,8 +21,8 @@ FEATURES = DynamicFeatures(speed_time_constant=0.02)
 
 
 def small_gp(**overrides):
-    params = {"population_size": 60, "generations": 3, "n_runs": 1, "function_set": FUNCTION_SET,
-              "random_state": 0, "n_jobs": 1}
+    params = {"population_size": 60, "generations": 3, "n_runs": 1, "random_state": 0,
+              "n_jobs": 1, **MAIN_JOB_SETTINGS}
     return GPRegressor(**(params | overrides))
 
 

@@ -19,18 +19,20 @@ runs it on a budget small enough for the documentation build.
 # position, ``x1 + f(x1, x2, x3)``. The candidates (the best program of every run, small
 # Pareto-front members and the prior-knowledge seeds) have their constants refitted to the
 # free-run error on the first 70 % of the *training* record and are chosen on its last 30 %;
-# the validation records are only scored.
+# the validation records are only scored. ``MAIN_JOB_SETTINGS`` are the command line's function
+# library (no division) and size rule.
 import pandas as pd
 
 from skgp_ehsi import PAPER_SETTINGS, GPRegressor
 from skgp_ehsi.datasets import load_actuator, load_actuator_records
 from skgp_ehsi.dynamics import DynamicFeatures
-from skgp_ehsi.experiment import compare_table, run_experiment
+from skgp_ehsi.experiment import MAIN_JOB_SETTINGS, compare_table, run_experiment
 from skgp_ehsi.plotting import plot_commands, plot_history, plot_pareto_front, plot_trajectories
 
 records = load_actuator_records()
 features = DynamicFeatures(speed_time_constant=load_actuator().speed_time_constant)
-estimator = GPRegressor(population_size=100, generations=10, n_runs=2, random_state=0)
+estimator = GPRegressor(population_size=100, generations=10, n_runs=2, random_state=0,
+                        **MAIN_JOB_SETTINGS)
 result = run_experiment(records, estimator, features=features, n_models=2)
 
 with pd.option_context("display.width", 120, "display.float_format", "{:.4g}".format):
