@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from functools import lru_cache
 
 import numpy as np
 
@@ -135,21 +136,15 @@ def output_bounds(program: Program, lows: np.ndarray, highs: np.ndarray) -> Inte
     >>> output_bounds(parse("x1 / x0"), *box)
     (-inf, inf)
     """
-    primitives = program.function_set.primitives
-    names = [primitive.name for primitive in primitives]
-    # A custom primitive that reuses a built-in name has no known interval rule.
-    rules = [
-        INTERVAL_RULES.get(p.name) if BUILTIN_PRIMITIVES.get(p.name) is p else None
-        for p in primitives
-    ]
+    names, rules = _rules(program.function_set)
     codes = program.codes.tolist()
     arities = program.arities().tolist()
-    constants = program.constants
+    constants = program.constants.tolist()
     stack: list[tuple[Interval, int, int]] = []  # (interval, start, end) of each subtree
     for i in range(len(codes) - 1, -1, -1):
         code = codes[i]
         if code == CONSTANT:
-            value = float(constants[i])
+            value = constants[i]
             stack.append(((value, value), i, i + 1))
             continue
         if code < 0:
@@ -161,12 +156,24 @@ def output_bounds(program: Program, lows: np.ndarray, highs: np.ndarray) -> Inte
             return None
         args = [stack.pop() for _ in range(arities[i])]
         end = args[-1][2] if args else i + 1
-        if len(args) == 2 and names[code] in _SAME_ARGUMENTS and _same(program, args):
+        if len(args) == 2 and names[code] in _SAME_ARGUMENTS and _same(codes, constants, args):
             interval = _SAME_ARGUMENTS[names[code]](args[0][0])
         else:
             interval = rule(*(arg[0] for arg in args))
         stack.append((interval, i, end))
     return stack[0][0]
+
+
+@lru_cache(maxsize=64)
+def _rules(function_set) -> tuple[list[str], list]:
+    """Names and interval rules by code; a custom primitive (even one reusing a built-in
+    name) has no rule."""
+    primitives = function_set.primitives
+    rules = [
+        INTERVAL_RULES.get(p.name) if BUILTIN_PRIMITIVES.get(p.name) is p else None
+        for p in primitives
+    ]
+    return [p.name for p in primitives], rules
 
 
 def is_bounded(program: Program, lows: np.ndarray, highs: np.ndarray) -> bool:
@@ -176,8 +183,11 @@ def is_bounded(program: Program, lows: np.ndarray, highs: np.ndarray) -> bool:
     return bounds is None or (math.isfinite(bounds[0]) and math.isfinite(bounds[1]))
 
 
-def _same(program: Program, args) -> bool:
+def _same(codes: list, constants: list, args) -> bool:
+    """Are the two argument subtrees the same expression (codes and constants)?"""
     (_, a_start, a_end), (_, b_start, b_end) = args
-    return a_end - a_start == b_end - b_start and np.array_equal(
-        program.codes[a_start:a_end], program.codes[b_start:b_end]
-    ) and np.array_equal(program.constants[a_start:a_end], program.constants[b_start:b_end])
+    return (
+        a_end - a_start == b_end - b_start
+        and codes[a_start:a_end] == codes[b_start:b_end]
+        and constants[a_start:a_end] == constants[b_start:b_end]
+    )

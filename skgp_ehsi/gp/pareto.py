@@ -12,6 +12,8 @@ from .program import Program
 
 __all__ = ["InputBox", "ParetoArchive"]
 
+_ADMITTED_CACHE_SIZE = 10_000
+
 
 @dataclass(frozen=True)
 class InputBox:
@@ -52,6 +54,8 @@ class ParetoArchive:
         self.box = box
         self.best_by_size: dict[int, tuple[Program, float, float, float]] = {}
         self.with_poles_by_size: dict[int, tuple[Program, float, float, float]] = {}
+        # An elite with a pole comes back every generation: check each program once.
+        self._admitted: dict[Program, bool] = {}
 
     def update(
         self,
@@ -71,12 +75,20 @@ class ParetoArchive:
                 continue
             # The interval check runs only for a program that would take a slot: a handful
             # per generation.
-            if self.box is None or self.box.admits(program):
+            if self.box is None or self._admits(program):
                 self.best_by_size[program.size] = entry
             elif not self.best_by_size:
                 slot = self.with_poles_by_size.get(program.size)
                 if slot is None or loss < slot[1]:
                     self.with_poles_by_size[program.size] = entry
+
+    def _admits(self, program: Program) -> bool:
+        admitted = self._admitted.get(program)
+        if admitted is None:
+            if len(self._admitted) >= _ADMITTED_CACHE_SIZE:
+                self._admitted.clear()
+            admitted = self._admitted[program] = self.box.admits(program)
+        return admitted
 
     @property
     def front_has_poles(self) -> bool:
