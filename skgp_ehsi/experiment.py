@@ -199,6 +199,16 @@ def _report(name, equation, complexity, model, records, data, features) -> Model
     return ModelReport(name, equation, complexity, metrics, simulations, model)
 
 
+#: Two models whose one-step outputs on the training record differ by less than this share of
+#: their RMS error there cannot be told apart by the data: they are reported once.
+SAME_MODEL_SHARE = 0.01
+
+
+def _same_model(output: np.ndarray, seen: np.ndarray, target: np.ndarray) -> bool:
+    error = np.sqrt(np.mean((seen - target) ** 2))
+    return bool(np.sqrt(np.mean((output - seen) ** 2)) <= SAME_MODEL_SHARE * error)
+
+
 def _next_position_equation(program: Program) -> str:
     return f"x1 + ({program.to_infix(list(FEATURE_NAMES), EXPRESSION_PRECISION)})"
 
@@ -385,9 +395,10 @@ def run_experiment(
             program = refine_program(program, whole, refine_max_nfev)
         model = ProgramModel(program)
         output = model.predict(X_train)
-        # Two forms of one function (x + x and 2 * x, or two candidates refitted to the same
-        # least-squares solution) are one model, not the two best.
-        if any(np.allclose(output, seen, rtol=1e-6, atol=0.0) for seen in chosen_outputs):
+        # Two forms of one function (x + x and 2 * x, or a structure and the same structure
+        # with one redundant factor, refitted to almost the same solution) are one model, not
+        # the two best.
+        if any(_same_model(output, seen, increment_train) for seen in chosen_outputs):
             continue
         chosen_outputs.append(output)
         equation = _next_position_equation(program)
