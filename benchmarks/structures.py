@@ -88,7 +88,7 @@ def _score(term, friction, context):
         "friction": "yes" if friction else "no",
         "one_step_sse": sse,
         "holdout_rms": held_out.rms,
-        "holdout_se": np.sqrt(held_out.rms**2 + held_out.standard_error) - held_out.rms,
+        "holdout_se": held_out.rms_limit - held_out.rms,
         "train_rms": free_run["train"],
         "validation_1_rms": free_run["validation_1"],
         "validation_2_rms": free_run["validation_2"],

@@ -169,7 +169,7 @@ def _theta(program: Program) -> np.ndarray:
 HOLDOUT_BLOCKS = 5
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class HeldOutScore:
     """A candidate's free-run error on the held-out tail, with its standard error.
 
@@ -186,6 +186,11 @@ class HeldOutScore:
         if not np.isfinite(self.rms) or self.block_mse.size < 2:
             return 0.0
         return float(np.std(self.block_mse, ddof=1) / np.sqrt(self.block_mse.size))
+
+    @property
+    def rms_limit(self) -> float:
+        """The RMS error one standard error above this one: ``sqrt(rms^2 + standard_error)``."""
+        return float(np.sqrt(self.rms**2 + self.standard_error))
 
 
 def held_out_score(error: np.ndarray, n_blocks: int = HOLDOUT_BLOCKS) -> HeldOutScore:
@@ -223,8 +228,7 @@ def select_order(scored: list[tuple[HeldOutScore, int]]) -> list[int]:
         best = min(left, key=lambda i: (scored[i][0].rms, scored[i][1]))
         best_score = scored[best][0]
         if np.isfinite(best_score.rms):
-            limit = np.sqrt(best_score.rms**2 + best_score.standard_error)
-            near = [i for i in left if scored[i][0].rms <= limit]
+            near = [i for i in left if scored[i][0].rms <= best_score.rms_limit]
         else:
             near = left
         pick = min(near, key=lambda i: (scored[i][1], scored[i][0].rms))

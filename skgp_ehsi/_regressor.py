@@ -86,7 +86,10 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         training inputs (Keijzer 2003): a protected division by, or a logarithm of, a subtree
         whose range there includes zero is a pole between the samples, where predictions run
         off to huge values. Such programs still evolve; they are kept out of the Pareto front
-        and so out of the reported model. See :mod:`skgp_ehsi.gp.intervals`.
+        and so out of the reported model, unless no program of the fit is bounded (then the
+        front is of programs with poles and :class:`SingularModelWarning` says so).
+        ``history_``, ``runs_``, ``best_error_`` and ``fitness_threshold`` concern the whole
+        search, programs with poles included. See :mod:`skgp_ehsi.gp.intervals`.
     const_range : (float, float) or None, default=(-1.0, 1.0)
         Range of random constants; None for no constants.
     require_all_features : bool, default=True

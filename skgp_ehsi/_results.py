@@ -118,15 +118,27 @@ class SingularModelWarning(UserWarning):
     was bounded there by interval arithmetic (see ``singularity_check``)."""
 
 
-def warn_if_poles(states: Sequence[RunState], stacklevel: int = 3) -> None:
+def warn_if_poles(states: Sequence[RunState]) -> None:
     if front_has_poles(states):
         warnings.warn(
             "Every program on the Pareto front has a pole (a division by, or a log of, a "
-            "subtree whose range includes 0) on the box of the training inputs, so the "
-            "reported model may predict huge values between the samples. Run longer, or "
-            "leave div, inv and log out of function_set.",
-            SingularModelWarning, stacklevel=stacklevel,
+            "subtree whose range includes 0) or an overflow on the box of the training inputs, "
+            "so the reported model may predict huge values between the samples. Run longer, "
+            "or leave div, inv and log out of function_set.",
+            SingularModelWarning, stacklevel=_user_stacklevel(),
         )
+
+
+def _user_stacklevel() -> int:
+    """Stack level of the first frame outside this package, for warnings about a fit."""
+    import sys
+
+    frame, level = sys._getframe(1), 1
+    package = __name__.rsplit(".", 1)[0]
+    while frame is not None and (frame.f_globals.get("__name__", "").startswith(package)
+                                 or frame.f_globals.get("__name__", "").startswith("sklearn")):
+        frame, level = frame.f_back, level + 1
+    return level
 
 
 def front_has_poles(states: Sequence[RunState]) -> bool:

@@ -129,7 +129,9 @@ class ExperimentResult:
     estimator : GPRegressor
         The fitted GP estimator (history, runs, Pareto front).
     candidates : pandas.DataFrame
-        Every GP candidate considered, with its training free-run RMS and complexity.
+        Every GP candidate considered, in the order chosen: its free-run RMS on the held-out
+        tail of the training record, the margin one standard error adds to it
+        (``holdout_rms_margin``, in the same units), its complexity and its equation.
     records : dict of str to pandas.DataFrame
         The records used, training first.
     train_record : str
@@ -376,7 +378,7 @@ def run_experiment(
     table = pd.DataFrame(
         [
             {"holdout_free_run_rms": scored[i][0].rms,
-             "holdout_standard_error": scored[i][0].standard_error,
+             "holdout_rms_margin": scored[i][0].rms_limit - scored[i][0].rms,
              "complexity": scored[i][1],
              "equation": _next_position_equation(scored[i][2])}
             for i in order

@@ -53,7 +53,7 @@ def test_gp1_beats_arx_in_free_run_on_both_validation_records(shortened_main_job
 
 def test_candidates_are_ranked_on_the_training_holdout(shortened_main_job):
     table = shortened_main_job.candidates
-    assert list(table.columns) == ["holdout_free_run_rms", "holdout_standard_error",
+    assert list(table.columns) == ["holdout_free_run_rms", "holdout_rms_margin",
                                    "complexity", "equation"]
     # At most 3 GP candidates, plus the 3 prior-knowledge seeds.
     assert 4 <= len(table) <= 6

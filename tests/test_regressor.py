@@ -219,3 +219,12 @@ def test_singularity_check_keeps_a_pole_between_the_samples_out_of_the_model():
     assert free.score(X, y) > 0.999 and not is_bounded(free.program_, *box)
     assert is_bounded(checked.program_, *box)
     assert checked.pareto_front_["program"].map(lambda p: is_bounded(p, *box)).all()
+    # The same in joblib worker processes, where the primitives arrive pickled.
+    params |= {"n_runs": 2, "generations": 5}
+    serial = GPRegressor(n_jobs=1, **params).fit(X, y)
+    parallel = GPRegressor(n_jobs=2, **params).fit(X, y)
+    assert parallel.expression_ == serial.expression_
+    assert parallel.pareto_front_["program"].map(lambda p: is_bounded(p, *box)).all()
+    # A warm start re-checks the archive under the current setting.
+    parallel.set_params(warm_start=True, singularity_check=False, generations=6).fit(X, y)
+    assert all(state.pareto.box is None for state in parallel._run_states)

@@ -243,8 +243,12 @@ def _initial_state(
         best_loss=np.inf,
         best_intercept=0.0,
         best_slope=1.0,
-        pareto=ParetoArchive(InputBox.of_rows(data.rows) if config.singularity_check else None),
+        pareto=ParetoArchive(_input_box(config, data)),
     )
+
+
+def _input_box(config: EvolutionConfig, data: FitData) -> InputBox | None:
+    return InputBox.of_rows(data.rows) if config.singularity_check else None
 
 
 def _breed(state: RunState, config: EvolutionConfig) -> np.ndarray:
@@ -340,6 +344,9 @@ def evolve(
             _record(state, config, started)
             if callback is not None:
                 callback(state)
+        else:
+            # A warm start may bring new data or a new singularity_check: re-check the archive.
+            state.pareto = state.pareto.with_box(_input_box(config, data))
         state.stop_reason, state.interrupted = "", False  # a warm start resumes an interrupt
         while not (reason := _should_stop(state, config)):
             started = time.perf_counter()

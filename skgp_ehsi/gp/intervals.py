@@ -58,20 +58,34 @@ def _magnitude(a: Interval) -> Interval:
     return min(abs(low), abs(high)), max(abs(low), abs(high))
 
 
+def _join(a: Interval, value: float) -> Interval:
+    return min(a[0], value), max(a[1], value)
+
+
+def _in_band(low: float, high: float) -> bool:
+    """Does ``[low, high]`` reach into the protected band ``|x| < PROTECTION_THRESHOLD``?"""
+    return low < PROTECTION_THRESHOLD and high > -PROTECTION_THRESHOLD
+
+
 def _div(a: Interval, b: Interval) -> Interval:
     low, high = b
     if high < PROTECTION_THRESHOLD and low > -PROTECTION_THRESHOLD:
         return 1.0, 1.0  # always inside the protected band
     if low <= 0.0 <= high:
         return _UNBOUNDED  # the denominator crosses zero: a pole inside the box
-    return _mul(a, (1.0 / high, 1.0 / low))
+    quotient = _mul(a, (1.0 / high, 1.0 / low))
+    # Where the denominator dips into the protected band the value is 1.
+    return _join(quotient, 1.0) if _in_band(low, high) else quotient
 
 
 def _log(a: Interval) -> Interval:
     low, high = _magnitude(a)
     if low <= 0.0:
-        return _UNBOUNDED
-    return math.log(low), math.log(high)
+        return _UNBOUNDED  # log of a range through zero: a pole inside the box
+    if high < PROTECTION_THRESHOLD:
+        return 0.0, 0.0  # always inside the protected band
+    logs = (math.log(max(low, PROTECTION_THRESHOLD)), math.log(high))
+    return _join(logs, 0.0) if low < PROTECTION_THRESHOLD else logs
 
 
 def _monotone(function: Callable[[float], float]) -> Callable[[Interval], Interval]:
@@ -156,7 +170,11 @@ def output_bounds(program: Program, lows: np.ndarray, highs: np.ndarray) -> Inte
             return None
         args = [stack.pop() for _ in range(arities[i])]
         end = args[-1][2] if args else i + 1
-        if len(args) == 2 and names[code] in _SAME_ARGUMENTS and _same(codes, constants, args):
+        if not all(math.isfinite(arg[0][0]) and math.isfinite(arg[0][1]) for arg in args):
+            # An unbounded argument stays unbounded (Keijzer's rule): exp or tanh of a pole
+            # jumps between the samples as badly as the pole itself, and sin(inf) is NaN.
+            interval = _UNBOUNDED
+        elif len(args) == 2 and names[code] in _SAME_ARGUMENTS and _same(codes, constants, args):
             interval = _SAME_ARGUMENTS[names[code]](args[0][0])
         else:
             interval = rule(*(arg[0] for arg in args))
@@ -167,10 +185,11 @@ def output_bounds(program: Program, lows: np.ndarray, highs: np.ndarray) -> Inte
 @lru_cache(maxsize=64)
 def _rules(function_set) -> tuple[list[str], list]:
     """Names and interval rules by code; a custom primitive (even one reusing a built-in
-    name) has no rule."""
+    name) has no rule. Built-ins are recognised by equality, not identity: one that was
+    pickled (to a joblib worker, into a saved estimator) is a new object."""
     primitives = function_set.primitives
     rules = [
-        INTERVAL_RULES.get(p.name) if BUILTIN_PRIMITIVES.get(p.name) is p else None
+        INTERVAL_RULES.get(p.name) if BUILTIN_PRIMITIVES.get(p.name) == p else None
         for p in primitives
     ]
     return [p.name for p in primitives], rules

@@ -15,7 +15,7 @@ __all__ = ["InputBox", "ParetoArchive"]
 _ADMITTED_CACHE_SIZE = 10_000
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class InputBox:
     """The range of every input seen in training; a program is admissible if interval
     arithmetic bounds its output on the box (:func:`~skgp_ehsi.gp.intervals.is_bounded`)."""
@@ -73,14 +73,30 @@ class ParetoArchive:
             current = self.best_by_size.get(program.size)
             if current is not None and loss >= current[1]:
                 continue
-            # The interval check runs only for a program that would take a slot: a handful
-            # per generation.
+            # The interval check runs only for a program that would take a slot (of the order
+            # of a hundred per generation), once per program thanks to the cache.
             if self.box is None or self._admits(program):
                 self.best_by_size[program.size] = entry
             elif not self.best_by_size:
                 slot = self.with_poles_by_size.get(program.size)
                 if slot is None or loss < slot[1]:
                     self.with_poles_by_size[program.size] = entry
+
+    def __getstate__(self) -> dict:
+        # The cache is rebuilt on demand; pickled run states (joblib, warm_start) stay small.
+        state = self.__dict__.copy()
+        state["_admitted"] = {}
+        return state
+
+    def with_box(self, box: InputBox | None) -> ParetoArchive:
+        """This archive's entries under another box (a warm start on new data), re-checked."""
+        archive = ParetoArchive(box)
+        for slots in (self.best_by_size, self.with_poles_by_size):
+            if slots:
+                programs, losses, intercepts, slopes = zip(*slots.values(), strict=True)
+                archive.update(programs, np.array(losses), np.array(intercepts),
+                               np.array(slopes))
+        return archive
 
     def _admits(self, program: Program) -> bool:
         admitted = self._admitted.get(program)
