@@ -79,8 +79,9 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         larger offspring are refused and the operator retries, as for ``max_depth``. None: no
         limit beyond the depth (the paper's rule, in :data:`PAPER_SETTINGS`). Initial trees
         are bounded by ``init_depth`` only. 50 is Operon's default ``max_length``; on the
-        benchmark problems it cut the median model from about 100 nodes to 35 and raised the
-        test R^2 (``benchmarks/``).
+        benchmark problems (with ``model_selection`` and ``singularity_check`` at their
+        defaults) it cut the median model from about 100 nodes to about 32 and raised the
+        mean test R^2 from 0.970 to 0.985 (``benchmarks/``).
     singularity_check : bool, default=True
         Report only programs whose output interval arithmetic bounds on the box of the
         training inputs (Keijzer 2003): a protected division by, or a logarithm of, a subtree
