@@ -14,3 +14,19 @@ def function_set():
     from skgp_ehsi.gp.primitives import FunctionSet
 
     return FunctionSet.from_names(["add", "sub", "mul", "div", "neg", "tanh", "sin"])
+
+
+@pytest.fixture
+def first_order_plant():
+    """A maker of ``(u, y)``: ``y[k+1] = 0.9 y[k] + 0.1 tanh(u[k])`` under a random staircase
+    command, the identifier docstring's example plant; ``u`` has shape (n, 1)."""
+    return _first_order_plant
+
+
+def _first_order_plant(seed: int, n_steps: int, hold: int = 10):
+    rng = np.random.default_rng(seed)
+    u = np.repeat(rng.uniform(-1, 1, n_steps), hold)[:, None]
+    y = np.zeros(u.shape[0])
+    for k in range(u.shape[0] - 1):
+        y[k + 1] = 0.9 * y[k] + 0.1 * np.tanh(u[k, 0])
+    return u, y

@@ -201,14 +201,10 @@ def test_simulation_error_beats_one_step_in_free_run_on_the_actuator(seed):
     assert np.all(rms_simulation < 0.9 * rms_one_step), (rms_simulation, rms_one_step)
 
 
-def test_the_reported_model_has_no_pole_on_the_training_regressors():
+def test_the_reported_model_has_no_pole_on_the_training_regressors(first_order_plant):
     from skgp_ehsi.gp.intervals import is_bounded
 
-    rng = np.random.default_rng(1)
-    u = np.repeat(rng.uniform(-1, 1, 30), 10)[:, None]
-    y = np.zeros(300)
-    for k in range(299):
-        y[k + 1] = 0.9 * y[k] + 0.1 * np.tanh(u[k, 0])
+    u, y = first_order_plant(seed=1, n_steps=30)
     model = GPSystemIdentifier(speed=None, horizon=10, population_size=60, generations=6,
                                switch_generation=2, function_set=("add", "sub", "mul", "div"),
                                random_state=1).fit(u, y)

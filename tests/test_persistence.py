@@ -233,14 +233,10 @@ def test_identifier_round_trip_simulates_bit_for_bit(identifier_model, tmp_path)
         assert loaded.score(record) == model.score(record)
 
 
-def test_identifier_fitted_on_arrays_round_trips(tmp_path):
+def test_identifier_fitted_on_arrays_round_trips(tmp_path, first_order_plant):
     from skgp_ehsi import GPSystemIdentifier
 
-    rng = np.random.default_rng(0)
-    u = np.repeat(rng.uniform(-1, 1, 20), 10)[:, None]
-    y = np.zeros(200)
-    for k in range(199):
-        y[k + 1] = 0.9 * y[k] + 0.1 * np.tanh(u[k, 0])
+    u, y = first_order_plant(seed=0, n_steps=20)
     model = GPSystemIdentifier(speed=None, horizon=10, population_size=30, generations=3,
                                random_state=1).fit(u, y)
     loaded = from_json(to_json(model))
