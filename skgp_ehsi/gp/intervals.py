@@ -10,8 +10,11 @@ whose output bounds are not finite. :func:`output_bounds` is that check.
 
 The bounds are conservative (each input varies independently, and repeated subtrees are
 treated as unrelated except for ``a * a``, ``a - a`` and ``a / a``), so a bounded program may
-be flagged; a flagged-free program is bounded on the whole box. Primitives without an interval
-rule (custom functions) make the bounds unknown, and :func:`output_bounds` returns None.
+be flagged; a program that is not flagged stays within its bounds on the whole box (up to
+rounding in the last digit). Anything computed from an unbounded subtree is unbounded, and
+the protected values (1 for ``div``, 0 for ``log``) are part of the bounds wherever an argument
+reaches into the protected band. Primitives without an interval rule (custom functions) make
+the bounds unknown, and :func:`output_bounds` returns None.
 """
 
 from __future__ import annotations
