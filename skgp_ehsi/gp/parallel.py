@@ -8,6 +8,7 @@ in order, and scoring is deterministic, so the outcome is the same for any ``n_j
 from __future__ import annotations
 
 import itertools
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,7 +20,7 @@ from .fitness import Fitness, Target, score_target
 from .program import Program
 from .scatter import task_argument
 
-__all__ = ["FitData", "Scorer", "refit_constants", "score_batch"]
+__all__ = ["FitData", "Scorer", "programs_to_score", "refit_constants", "score_batch"]
 
 # Below this many node-sample operations in one call, the scorer stays serial. A joblib call
 # costs about 0.05-0.1 s (dispatch, pickling the programs, collecting results; more on a loaded
@@ -62,6 +63,25 @@ def refit_constants(
     return None if fitted is None else fitted[0]
 
 
+def programs_to_score(
+    programs: list[Program],
+    data: FitData,
+    settings: ScoreSettings,
+    optimize: bool,
+    starts: list[tuple[float, float]] | None,
+) -> Iterator[tuple[Program, tuple | None]]:
+    """Each program to score, its constants refitted first when ``optimize``, paired with
+    None; or, where the refit failed, the program paired with its result as invalid."""
+    for k, program in enumerate(programs):
+        if optimize:
+            fitted = refit_constants(program, data, settings, starts[k])
+            if fitted is None:
+                yield program, (program, np.nan, *starts[k])
+                continue
+            program = fitted
+        yield program, None
+
+
 def score_batch(
     programs: list[Program],
     data: FitData,
@@ -78,13 +98,10 @@ def score_batch(
     target = Target(data.y, data.sample_weight)
     scratch = (evaluator.buffer(), evaluator.buffer())
     results = []
-    for k, program in enumerate(programs):
-        if optimize:
-            fitted = refit_constants(program, data, settings, starts[k])
-            if fitted is None:
-                results.append((program, np.nan, *starts[k]))
-                continue
-            program = fitted
+    for program, failed in programs_to_score(programs, data, settings, optimize, starts):
+        if failed is not None:
+            results.append(failed)
+            continue
         with np.errstate(all="ignore"):
             output = evaluator.output_unguarded(program)
         loss, intercept, slope = score_target(

@@ -35,7 +35,7 @@ from joblib import Parallel, delayed
 
 from .evaluate import evaluate
 from .fitness import Fitness, linear_scaling
-from .parallel import FitData, ScoreSettings, refit_constants
+from .parallel import FitData, ScoreSettings, programs_to_score
 from .program import Program
 
 __all__ = [
@@ -402,13 +402,10 @@ def _score_batch(
     if weight:
         sim_scale, one_scale = _reference_losses(data, simulation, settings.fitness)
     results = []
-    for k, program in enumerate(programs):
-        if optimize:
-            fitted = refit_constants(program, data, settings, starts[k])
-            if fitted is None:
-                results.append((program, np.nan, *starts[k]))
-                continue
-            program = fitted
+    for program, failed in programs_to_score(programs, data, settings, optimize, starts):
+        if failed is not None:
+            results.append(failed)
+            continue
         output = evaluate(program, data.rows)
         if not np.all(np.isfinite(output)):
             results.append((program, np.inf, 0.0, 1.0))
