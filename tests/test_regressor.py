@@ -87,7 +87,11 @@ def test_history_and_pareto_front():
     front = model.pareto_front_
     assert front["complexity"].is_monotonic_increasing
     assert front["error"].is_monotonic_decreasing
-    assert front["error"].iloc[-1] == model.best_error_
+    # The front leaves out programs with a pole on the training box, which the best-ever
+    # program may have; without the check the best-ever program is the front's last entry.
+    assert front["error"].iloc[-1] >= model.best_error_
+    unchecked = clone(model).set_params(singularity_check=False).fit(X, y)
+    assert unchecked.pareto_front_["error"].iloc[-1] == unchecked.best_error_
     simple = clone(model).set_params(model_selection="best").fit(X, y)
     assert simple.program_.size <= model.program_.size
 

@@ -21,8 +21,8 @@ __all__ = [
     "Target",
     "linear_scaling",
     "make_fitness",
+    "score_block",
     "score_output",
-    "score_target",
 ]
 
 
@@ -196,7 +196,7 @@ class Target:
         self.y = y
         self.sample_weight = sample_weight
         # With unit weights ``w * v`` is ``v`` bit for bit, so the fast path of
-        # :func:`score_target` can drop the weights and still match :func:`score_output`.
+        # :func:`score_block` can drop the weights and still match :func:`score_output`.
         self.unit_weights = bool(np.all(sample_weight == 1.0))
         self.total_weight = np.sum(sample_weight)
         self.mean_y = np.sum(sample_weight * y) / self.total_weight
@@ -204,57 +204,82 @@ class Target:
         self.r2_total = np.sum(sample_weight * (y - self.mean_y) ** 2)
 
 
-def score_target(
-    output: np.ndarray,
+def score_block(
+    outputs: np.ndarray,
     target: Target,
     fitness: Fitness,
     use_linear_scaling: bool,
     scratch: tuple[np.ndarray, np.ndarray],
-) -> tuple[float, float, float]:
-    """:func:`score_output` with fewer passes over the data, and the same numbers.
+) -> list[tuple[float, float, float]]:
+    """:func:`score_output` of every row of ``outputs``, in few numpy calls, same numbers.
 
-    For the built-in metrics and unit weights the sums are taken on two ``scratch`` arrays of
-    ``n_samples`` (no allocation); one sum of the output stands in for the finiteness check
-    (a finite sum means finite values; otherwise the general path decides). Anything else goes
-    to :func:`score_output`.
+    For the built-in metrics and unit weights each step runs once on the whole block: with
+    2,000 samples the per-call overhead of numpy costs as much as the arithmetic, and a block of
+    rows pays it once. Row reductions along the contiguous axis sum each row exactly as a 1-D
+    sum does, so every row gets the bits :func:`score_output` gives it, whatever else is in the
+    block. One sum per row stands in for the finiteness check (a finite sum means finite
+    values); rows that fail it, and other metrics or weights, go to :func:`score_output`.
+
+    Parameters
+    ----------
+    outputs : ndarray of shape (n_rows, n_samples)
+        One program output per row, C-contiguous.
+    target : Target
+    fitness : Fitness
+    use_linear_scaling : bool
+    scratch : pair of ndarrays of shape (at least n_rows, n_samples)
+        Work space, overwritten.
+
+    Returns
+    -------
+    list of (loss, intercept, slope)
     """
     name = _FAST_METRICS.get(id(fitness))
     if name is None or not target.unit_weights:
-        return score_output(output, target.y, target.sample_weight, fitness, use_linear_scaling)
+        return [
+            score_output(row, target.y, target.sample_weight, fitness, use_linear_scaling)
+            for row in outputs
+        ]
+    n_rows = outputs.shape[0]
+    first, second = scratch[0][:n_rows], scratch[1][:n_rows]
     with np.errstate(all="ignore"):
-        total_f = _sum(output)
-    if not np.isfinite(total_f):
-        return score_output(output, target.y, target.sample_weight, fitness, use_linear_scaling)
-    first, second = scratch
-    with np.errstate(all="ignore"):
+        totals = _sum(outputs, axis=1)
         if use_linear_scaling:
-            mean_f = total_f / target.total_weight
-            centred = np.subtract(output, mean_f, out=first)
-            variance = _sum(np.multiply(centred, centred, out=second))
-            if not np.isfinite(variance) or variance <= 1e-300 * max(1.0, mean_f * mean_f):
-                intercept, slope = float(target.mean_y), 0.0
-            else:
-                slope = _sum(np.multiply(centred, target.centred_y, out=second)) / variance
-                intercept = target.mean_y - slope * mean_f
-                if not (np.isfinite(slope) and np.isfinite(intercept)):
-                    intercept, slope = float(target.mean_y), 0.0
-                intercept, slope = float(intercept), float(slope)
-            prediction = np.add(np.multiply(output, slope, out=first), intercept, out=first)
+            mean_f = totals / target.total_weight
+            centred = np.subtract(outputs, mean_f[:, None], out=first)
+            variance = _sum(np.multiply(centred, centred, out=second), axis=1)
+            covariance = _sum(np.multiply(centred, target.centred_y, out=second), axis=1)
+            slope = covariance / variance
+            intercept = target.mean_y - slope * mean_f
+            degenerate = ~(np.isfinite(variance) & (variance > 1e-300 * np.maximum(
+                1.0, mean_f * mean_f))) | ~(np.isfinite(slope) & np.isfinite(intercept))
+            slope[degenerate], intercept[degenerate] = 0.0, target.mean_y
+            prediction = np.multiply(outputs, slope[:, None], out=first)
+            np.add(prediction, intercept[:, None], out=first)
         else:
-            intercept, slope = 0.0, 1.0
-            prediction = output
+            slope, intercept = np.ones(n_rows), np.zeros(n_rows)
+            prediction = outputs
         residual = np.subtract(target.y, prediction, out=first)
-        sse = _sum(np.multiply(residual, residual, out=first))
+        sse = _sum(np.multiply(residual, residual, out=first), axis=1)
         if name == "sse":
-            value = sse
+            values = sse
         elif name in ("mse", "rmse"):
-            value = sse / target.total_weight
+            values = sse / target.total_weight
             if name == "rmse":
-                value = np.sqrt(value)
+                values = np.sqrt(values)
         else:
-            value = sse if target.r2_total == 0 else sse / target.r2_total
-    value = float(value)
-    return (value if np.isfinite(value) else np.inf), intercept, slope
+            values = sse if target.r2_total == 0 else sse / target.r2_total
+    finite_totals = np.isfinite(totals).tolist()
+    results = []
+    for row, value, a, b, ok in zip(outputs, values.tolist(), intercept.tolist(),
+                                    slope.tolist(), finite_totals, strict=True):
+        if not ok:
+            results.append(
+                score_output(row, target.y, target.sample_weight, fitness, use_linear_scaling)
+            )
+        else:
+            results.append((value if np.isfinite(value) else np.inf, a, b))
+    return results
 
 
 _FAST_METRICS = {id(BUILTIN_METRICS[name]): name for name in ("sse", "mse", "rmse", "r2")}

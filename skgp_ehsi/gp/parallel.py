@@ -16,7 +16,7 @@ from joblib import Parallel, delayed
 
 from .constants import optimize_constants
 from .evaluate import Evaluator
-from .fitness import Fitness, Target, score_target
+from .fitness import Fitness, Target, score_block
 from .program import Program
 from .scatter import task_argument
 
@@ -28,6 +28,9 @@ __all__ = ["FitData", "Scorer", "programs_to_score", "refit_constants", "score_b
 # from about half a second of serial work: e.g. population 500 x size 40 x 10,000 samples. At
 # the issue's 2,000 samples a parallel fit was 14x slower than serial with the old 2e6.
 MIN_PARALLEL_WORK = 200_000_000
+# Outputs scored together by score_block: large enough that numpy's per-call overhead is paid
+# once for tens of programs at a few thousand samples, small enough to stay in the L2 cache.
+BLOCK_BYTES = 1 << 19
 
 
 @dataclass(frozen=True)
@@ -92,23 +95,40 @@ def score_batch(
     """``(program, loss, intercept, slope)`` for each program; optimised constants if asked.
 
     One :class:`~skgp_ehsi.gp.evaluate.Evaluator` serves the whole batch, so its work buffers
-    are allocated once; every output goes back to its pool as soon as it is scored.
+    are allocated once. Outputs are gathered into blocks of rows that
+    :func:`~skgp_ehsi.gp.fitness.score_block` scores together; a block holds at most
+    ``BLOCK_BYTES``, so memory stays independent of the batch size.
     """
     evaluator = Evaluator(data.rows)
     target = Target(data.y, data.sample_weight)
-    scratch = (evaluator.buffer(), evaluator.buffer())
-    results = []
+    n_rows = max(1, BLOCK_BYTES // (8 * data.n_samples))
+    block = np.empty((n_rows, data.n_samples))
+    scratch = (np.empty_like(block), np.empty_like(block))
+    results: list = []
+    pending: list[tuple[int, Program]] = []  # (position in results, program) of block rows
+
+    def flush() -> None:
+        scores = score_block(
+            block[: len(pending)], target, settings.fitness, settings.linear_scaling, scratch
+        )
+        for (position, program), score in zip(pending, scores, strict=True):
+            results[position] = (program, *score)
+        pending.clear()
+
     for program, failed in programs_to_score(programs, data, settings, optimize, starts):
         if failed is not None:
             results.append(failed)
             continue
         with np.errstate(all="ignore"):
             output = evaluator.output_unguarded(program)
-        loss, intercept, slope = score_target(
-            output, target, settings.fitness, settings.linear_scaling, scratch
-        )
+        block[len(pending)] = output
         evaluator.release(output)
-        results.append((program, loss, intercept, slope))
+        pending.append((len(results), program))
+        results.append(None)
+        if len(pending) == n_rows:
+            flush()
+    if pending:
+        flush()
     return results
 
 

@@ -23,7 +23,8 @@ MAX_RETRIES = 10
 
 def _random_node(rng: np.random.Generator, program: Program) -> int:
     # ``array[rng.integers(size)]`` draws the same stream as ``rng.choice(array)``, without
-    # choice's per-call overhead (this runs twice per crossover).
+    # choice's per-call overhead (this runs twice per crossover). ``int(rng.random() * size)``
+    # would cost a third as much, but would change every model a seed has given so far.
     functions = program.function_nodes()
     if functions.size and (functions.size == program.size or rng.random() < P_FUNCTION_NODE):
         return int(functions[rng.integers(functions.size)])
@@ -35,11 +36,8 @@ def _fits(parent: Program, start: int, end: int, donor_size: int, max_size: int 
     return max_size is None or parent.size - (end - start) + donor_size <= max_size
 
 
-def _depth_after_replacement(
-    depths: np.ndarray, start: int, end: int, donor_depth: int
-) -> int:
-    outside = max(int(depths[:start].max(initial=0)), int(depths[end:].max(initial=0)))
-    return max(outside, int(depths[start]) - 1 + donor_depth)
+def _depth_after_replacement(parent: Program, start: int, end: int, donor_depth: int) -> int:
+    return max(parent.depth_outside(start, end), parent.depth_list()[start] - 1 + donor_depth)
 
 
 def _graft(
@@ -50,12 +48,11 @@ def _graft(
     max_retries: int,
     max_size: int | None,
 ) -> Program:
-    depths = parent.node_depths()
     for _ in range(max_retries):
         start = _random_node(rng, parent)
         end = parent.subtree_end(start)
         donor = donor_source()
-        if _depth_after_replacement(depths, start, end, donor.depth) <= max_depth and _fits(
+        if _depth_after_replacement(parent, start, end, donor.depth) <= max_depth and _fits(
             parent, start, end, donor.size, max_size
         ):
             return parent.replace_subtree(start, donor)
@@ -71,8 +68,7 @@ def crossover(
     max_size: int | None = None,
 ) -> Program:
     """Subtree crossover: a random subtree of ``parent`` replaced by one of ``other``."""
-    depths = parent.node_depths()
-    other_depths = other.node_depths()
+    other_depths = other.depth_list()
     for _ in range(max_retries):
         start = _random_node(rng, parent)
         end = parent.subtree_end(start)
@@ -80,15 +76,14 @@ def crossover(
         donor_end = other.subtree_end(donor_start)
         # The donor's depth from the other parent's cached levels: no program is built for a
         # donor that turns out too deep.
-        donor_depth = int(other_depths[donor_start:donor_end].max()) - int(
-            other_depths[donor_start]
-        ) + 1
-        if _depth_after_replacement(depths, start, end, donor_depth) <= max_depth and _fits(
+        donor_depth = max(other_depths[donor_start:donor_end]) - other_depths[donor_start] + 1
+        if _depth_after_replacement(parent, start, end, donor_depth) <= max_depth and _fits(
             parent, start, end, donor_end - donor_start, max_size
         ):
             return parent.replace_slice(
                 start, end, other.codes[donor_start:donor_end],
-                other.constants[donor_start:donor_end], other_depths[donor_start:donor_end],
+                other.constants[donor_start:donor_end],
+                other.node_depths()[donor_start:donor_end],
             )
     return parent
 

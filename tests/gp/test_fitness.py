@@ -55,20 +55,23 @@ def test_make_fitness():
         make_fitness(_max_error, greater_is_better="no")
 
 
-def test_fast_scoring_gives_the_general_numbers():
-    from skgp_ehsi.gp.fitness import Target, score_target
+def test_block_scoring_gives_the_general_numbers():
+    from skgp_ehsi.gp.fitness import Target, score_block
 
     rng = np.random.default_rng(6)
     y = rng.normal(size=50)
-    outputs = [rng.normal(size=50), np.full(50, 3.0), np.r_[np.nan, np.ones(49)],
-               np.r_[np.inf, np.ones(49)], np.full(50, 1e200), 1e-300 * rng.normal(size=50),
-               2.0 + 0.5 * y]
+    outputs = np.array([rng.normal(size=50), np.full(50, 3.0), np.r_[np.nan, np.ones(49)],
+                        np.r_[np.inf, np.ones(49)], np.full(50, 1e200),
+                        1e-300 * rng.normal(size=50), 2.0 + 0.5 * y, np.full(50, -1e308)])
     for weights in (np.ones(50), rng.uniform(0.5, 2.0, 50)):
         target = Target(y, weights)
-        scratch = (np.empty(50), np.empty(50))
+        scratch = (np.empty((8, 50)), np.empty((8, 50)))
         for name in ("sse", "mse", "rmse", "r2", "mae"):
             for scaling in (True, False):
-                for output in outputs:
-                    expected = score_output(output, y, weights, BUILTIN_METRICS[name], scaling)
-                    got = score_target(output, target, BUILTIN_METRICS[name], scaling, scratch)
-                    assert got == expected, (name, scaling, output[:2])
+                expected = [score_output(output, y, weights, BUILTIN_METRICS[name], scaling)
+                            for output in outputs]
+                # Each row's score is the same whatever block it is scored in.
+                for rows in (slice(None), slice(2, 7), slice(6, 7)):
+                    got = score_block(outputs[rows], target, BUILTIN_METRICS[name], scaling,
+                                      scratch)
+                    assert got == expected[rows], (name, scaling, rows)
