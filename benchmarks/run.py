@@ -25,10 +25,10 @@ import time  # noqa: E402
 
 import pandas as pd  # noqa: E402
 
-from . import accuracy, actuator, report, scaling, throughput, tools  # noqa: E402
+from . import accuracy, actuator, parallel, report, scaling, throughput, tools  # noqa: E402
 
 FAMILIES = {"throughput": throughput, "accuracy": accuracy, "actuator": actuator,
-            "scaling": scaling}
+            "scaling": scaling, "parallel": parallel}
 
 FULL = {
     "population": 500, "generations": 30, "seeds": [0, 1], "throughput_seeds": 2,
@@ -37,6 +37,7 @@ FULL = {
     "scaling_tools": list(tools.TOOLS), "scaling_samples": [1000, 10_000, 100_000, 1_000_000],
     "scaling_population": 100, "scaling_generations": 5, "gplearn_max_samples": 100_000,
     "scaling_populations": [100, 500, 2000], "scaling_population_samples": 2000,
+    "parallel_problems": [(2000, 30), (100_000, 10)],
 }
 
 QUICK = {
@@ -45,6 +46,7 @@ QUICK = {
     "problems": ["nguyen1", "feynman_I_12_1@0.1"], "time_budget": 0.2, "recovery_seconds": 2.0,
     "scaling_samples": [1000], "scaling_population": 30, "scaling_generations": 2,
     "scaling_populations": [], "scaling_population_samples": 300,
+    "parallel_problems": [(300, 2)],
 }
 
 
@@ -149,7 +151,8 @@ def main(argv=None) -> dict[str, pd.DataFrame]:
             tables[name] = pd.read_csv(path)
             info.setdefault("families_from_earlier_runs", []).append(name)
     empty = pd.DataFrame()
-    figures = report.plots(args.out, *(tables.get(k, empty) for k in FAMILIES))
+    figures = report.plots(args.out, *(tables.get(k, empty)
+                                       for k in ("throughput", "accuracy", "actuator", "scaling")))
     info["load_average_at_end"] = os.getloadavg() if hasattr(os, "getloadavg") else None
     info["total_seconds"] = round(time.perf_counter() - started, 1)
     write_markdown(args, settings, info, tables, figures)
@@ -216,6 +219,12 @@ def write_markdown(args, settings, info, tables, figures) -> None:
     s = tables.get("scaling", empty)
     if not s.empty:
         lines += ["## (c) Scaling", "", report.md_table(s.drop(columns=["generations"])), ""]
+    p = tables.get("parallel", empty)
+    if not p.empty:
+        lines += ["## (d) Parallel scoring (wall time, both cores)", "",
+                  "The throughput problem with the library's defaults, fitted with `n_jobs=1` "
+                  "and `n_jobs=2` (same seed); `same_model`: equal expression and training "
+                  "loss.", "", report.md_table(p.set_index("n_samples")), ""]
     # Named, not embedded: the docs include this file from another folder, where a relative
     # image path would not resolve (and Sphinx warns); the PNGs sit beside this file.
     lines += ["## Plots", "", "In this folder: " + ", ".join(f"`{f}`" for f in figures) + ".",

@@ -28,6 +28,8 @@ def test_quick_run_writes_every_result(tmp_path, without_competitors):
     for figure in ("throughput.png", "accuracy_evaluations.png", "actuator.png",
                    "scaling.png"):
         assert f"`{figure}`" in report and os.path.getsize(tmp_path / figure) > 0
+    assert "(d) Parallel scoring" in report
+    assert tables["parallel"]["same_model"].all()
     accuracy = tables["accuracy"]
     assert set(accuracy["budget"]) == {"evaluations", "time"}
     assert accuracy["test_r2"].between(-1e9, 1).all()

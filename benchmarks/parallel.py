@@ -1,0 +1,49 @@
+"""(d) Parallel scoring: wall time with ``n_jobs=1`` and ``n_jobs=2``, and the same model.
+
+skgp_ehsi scores a generation in joblib batches when the work is large enough to pay for the
+dispatch (``MIN_PARALLEL_WORK`` node-samples per call) and stays serial otherwise. This family
+measures both sides of that rule on the throughput problem, with the library's defaults
+(constant optimisation on): a small problem (2,000 samples), where the fit must not get slower
+with two workers, and a large one (100,000 samples), where it should get faster. Each row also
+says whether the two fits returned the same model (expression and training loss), which the
+library promises for any ``n_jobs``.
+
+Wall time is the measure here (two processes work at once); it needs both cores free, so run
+this family alone.
+"""
+
+from __future__ import annotations
+
+import time
+
+from . import throughput
+
+FUNCTIONS = throughput.FUNCTIONS
+
+
+def _fit(X, y, population, generations, seed, n_jobs):
+    from skgp_ehsi import GPRegressor
+
+    model = GPRegressor(population_size=population, generations=generations,
+                        function_set=FUNCTIONS, random_state=seed, n_jobs=n_jobs)
+    started = time.perf_counter()
+    model.fit(X, y)
+    return model, time.perf_counter() - started
+
+
+def run(settings: dict) -> list[dict]:
+    rows = []
+    seed = settings["seeds"][0]
+    for n_samples, generations in settings["parallel_problems"]:
+        X, y = throughput.data(n_samples, seed)
+        serial, serial_s = _fit(X, y, settings["population"], generations, seed, 1)
+        parallel, parallel_s = _fit(X, y, settings["population"], generations, seed, 2)
+        same = (serial.program_.to_infix() == parallel.program_.to_infix()
+                and serial.best_error_ == parallel.best_error_)
+        rows.append({"tool": "skgp_ehsi", "n_samples": n_samples, "population": settings["population"],
+                     "generations": generations, "seed": seed,
+                     "wall_s_n_jobs_1": serial_s, "wall_s_n_jobs_2": parallel_s,
+                     "speedup": serial_s / parallel_s, "same_model": same})
+        settings["log"](f"parallel n={n_samples}: {serial_s:.1f} s serial, "
+                        f"{parallel_s:.1f} s with 2 jobs, same model: {same}")
+    return rows
