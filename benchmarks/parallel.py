@@ -40,8 +40,8 @@ def run(settings: dict) -> list[dict]:
         parallel, parallel_s = _fit(X, y, settings["population"], generations, seed, 2)
         same = (serial.program_.to_infix() == parallel.program_.to_infix()
                 and serial.best_error_ == parallel.best_error_)
-        rows.append({"tool": "skgp_ehsi", "n_samples": n_samples, "population": settings["population"],
-                     "generations": generations, "seed": seed,
+        rows.append({"tool": "skgp_ehsi", "n_samples": n_samples,
+                     "population": settings["population"], "generations": generations, "seed": seed,
                      "wall_s_n_jobs_1": serial_s, "wall_s_n_jobs_2": parallel_s,
                      "speedup": serial_s / parallel_s, "same_model": same})
         settings["log"](f"parallel n={n_samples}: {serial_s:.1f} s serial, "

@@ -214,7 +214,11 @@ def write_markdown(args, settings, info, tables, figures) -> None:
             {"one_step_rms": "median", "free_run_rms": "median", "diverged": "sum"})
         lines += ["## (b) Actuator data (train -> validation_1, validation_2)", "",
                   "RMS in rad, medians over seeds; `diverged` counts diverged free runs. "
-                  "Initial state of every free run: the first measured sample.", "",
+                  "Initial state of every free run: the first measured sample. Every tool "
+                  "here fits the one-step problem with its regressor, which says nothing of "
+                  "the free run; skgp_ehsi's identifier fitted to the simulation error, and "
+                  "the main job (`skgp-ehsi`), are measured in `freerun.md` and in "
+                  "docs/paper_experiment.rst.", "",
                   report.md_table(summary), ""]
     s = tables.get("scaling", empty)
     if not s.empty:

@@ -153,7 +153,10 @@ def optimize_constants(
         return 0.0, 1.0, theta
 
     def output(constants):
-        return np.broadcast_to(tape.forward(constants), (n_samples,))
+        value = tape.forward(constants)
+        # Only a constant subtree at the root gives a float; broadcast_to costs as much as a
+        # small forward pass, so arrays skip it.
+        return value if value.__class__ is np.ndarray else np.broadcast_to(value, (n_samples,))
 
     # residual() and jacobian() run inside the errstate that wraps the whole fit below.
     def residual(theta):
@@ -182,7 +185,10 @@ def optimize_constants(
         if use_linear_scaling:
             J[0], J[1] = root_w, root_w * f
         np.multiply(d_constants, b * root_w, out=J[offset:])
-        # A non-finite Jacobian would poison the solve; zero rows just stop those moves.
+        # A non-finite Jacobian would poison the solve; zero rows just stop those moves. A
+        # finite sum means every entry is finite, which is nearly always so: one pass, no copy.
+        if np.isfinite(np.add.reduce(J, axis=None)):
+            return J
         return np.where(np.isfinite(J), J, 0.0)
 
     start = (

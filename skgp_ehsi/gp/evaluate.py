@@ -34,6 +34,7 @@ __all__ = [
 ]
 
 _SCALAR, _BORROWED, _OWNED = 0, 1, 2  # what a stack entry is: float, view of X, pool buffer
+_ON_FLOATS, _BY_KERNEL, _BY_FUNCTION = 0, 1, 2  # how a Tape computes a node
 
 
 def feature_rows(X: np.ndarray) -> np.ndarray:
@@ -289,10 +290,11 @@ class Tape:
         table = evaluator._table(program.function_set)
         n = len(codes)
         self.positions = np.flatnonzero(program.codes == CONSTANT).tolist()
+        self._row_of = {position: row for row, position in enumerate(self.positions)}
         self.children: list = [()] * n
         self.depends = [False] * n  # does the node's value depend on a constant?
+        reads_input = [False] * n  # is the node's value an array (an input below it)?
         self.values: list = [None] * n
-        self._buffers: list = [None] * n
         stack: list[int] = []
         for i in range(n - 1, -1, -1):
             code = codes[i]
@@ -300,56 +302,59 @@ class Tape:
                 self.values[i], self.depends[i] = float(program.constants[i]), True
             elif code < 0:
                 self.values[i] = evaluator._features[-code - 2]
+                reads_input[i] = True
             else:
                 kids = tuple(stack.pop() for _ in range(table[code][0]))
                 self.children[i] = kids
                 self.depends[i] = any(self.depends[k] for k in kids)
+                reads_input[i] = any(reads_input[k] for k in kids)
             stack.append(i)
-        # Function nodes in evaluation order (children first); constant-free ones run once now.
-        self._steps = [
-            (i, table[codes[i]], self.children[i]) for i in range(n - 1, -1, -1) if codes[i] >= 0
-        ]
-        self._varying = [step for step in self._steps if self.depends[step[0]]]
+        # Function nodes in evaluation order (children first), each with how it runs: on
+        # floats (no input below it), by a kernel into the node's own array (which every
+        # forward pass overwrites in place: no allocation per node and pass), or by a custom
+        # function. Whether a value is a float is a matter of structure, so it is decided here
+        # once rather than tested at every pass.
+        steps = []
+        for i in range(n - 1, -1, -1):
+            if codes[i] < 0:
+                continue
+            arity, kernel, function = table[codes[i]]
+            if not reads_input[i]:
+                mode, out = _ON_FLOATS, None
+            elif kernel is not None:
+                mode, out = _BY_KERNEL, np.empty(self.n_samples)
+            else:
+                mode, out = _BY_FUNCTION, None
+            steps.append((i, arity, mode, kernel, function, self.children[i], out))
+        self._varying = [step for step in steps if self.depends[step[0]]]
         self.derivatives = [
             program.function_set.primitives[c].derivative if c >= 0 else None for c in codes
         ]
-        self.analytic = all(
-            self.derivatives[i] is not None for i, _, _ in self._varying
-        )
+        self.analytic = all(self.derivatives[step[0]] is not None for step in self._varying)
         with np.errstate(all="ignore"):
-            self._run([step for step in self._steps if not self.depends[step[0]]])
+            self._run([step for step in steps if not self.depends[step[0]]])
             self._run(self._varying)
-
-    def _out(self, i: int) -> np.ndarray:
-        # Each node keeps one array for the whole fit: every forward pass overwrites it in
-        # place (no allocation per node and pass, and the arrays stay warm in the cache).
-        out = self._buffers[i]
-        if out is None:
-            out = self._buffers[i] = np.empty(self.n_samples)
-        return out
 
     def _run(self, steps) -> None:
         values = self.values
-        for i, (arity, kernel, function), kids in steps:
+        for i, arity, mode, kernel, function, kids, out in steps:
             if arity == 2:
-                a, b = values[kids[0]], values[kids[1]]
-                if a.__class__ is float and b.__class__ is float:
-                    values[i] = float(function(a, b))
-                elif kernel is not None:
-                    values[i] = kernel(a, b, self._out(i))
+                if mode == _BY_KERNEL:
+                    values[i] = kernel(values[kids[0]], values[kids[1]], out)
+                elif mode == _ON_FLOATS:
+                    values[i] = float(function(values[kids[0]], values[kids[1]]))
                 else:
-                    values[i] = self._custom(function, (a, b))
+                    values[i] = self._custom(function, (values[kids[0]], values[kids[1]]))
             elif arity == 1:
-                a = values[kids[0]]
-                if a.__class__ is float:
-                    values[i] = float(function(a))
-                elif kernel is not None:
-                    values[i] = kernel(a, self._out(i))
+                if mode == _BY_KERNEL:
+                    values[i] = kernel(values[kids[0]], out)
+                elif mode == _ON_FLOATS:
+                    values[i] = float(function(values[kids[0]]))
                 else:
-                    values[i] = self._custom(function, (a,))
+                    values[i] = self._custom(function, (values[kids[0]],))
             else:
                 args = [values[k] for k in kids]
-                if all(arg.__class__ is float for arg in args):
+                if mode == _ON_FLOATS:
                     values[i] = float(function(*args))
                 else:
                     values[i] = self._custom(function, args)
@@ -375,25 +380,40 @@ class Tape:
     def jacobian(self) -> np.ndarray:
         """``d output / d constant`` at the last :meth:`forward`, shape (n_constants,
         n_samples): one row per constant. NaN if a primitive on the way has no derivative."""
-        rows = np.zeros((len(self.positions), self.n_samples))
+        rows = np.empty((len(self.positions), self.n_samples))
         if not self.analytic:
             rows.fill(np.nan)
             return rows
-        values, depends = self.values, self.depends
+        values, depends, row_of = self.values, self.depends, self._row_of
         adjoint: dict[int, object] = {0: 1.0}
+        written = [False] * len(self.positions)
         with np.errstate(all="ignore"):
-            # Prefix order visits every parent before its children, so adjoints are final.
-            for i, _, kids in reversed(self._varying):
+            # Prefix order visits every parent before its children, so adjoints are final. A
+            # constant's adjoint is written straight into its row.
+            for i, *_, kids, _ in reversed(self._varying):
                 upstream = adjoint.pop(i, None)
                 if upstream is None:
                     continue
-                partials = self.derivatives[i](*(values[k] for k in kids), values[i])
+                derivative = self.derivatives[i]
+                if len(kids) == 1:
+                    partials = derivative(values[kids[0]], values[i])
+                elif len(kids) == 2:
+                    partials = derivative(values[kids[0]], values[kids[1]], values[i])
+                else:
+                    partials = derivative(*(values[k] for k in kids), values[i])
                 for kid, partial in zip(kids, partials, strict=True):
-                    if depends[kid]:
+                    if not depends[kid]:
+                        continue
+                    row = row_of.get(kid)
+                    if row is None:
                         adjoint[kid] = upstream * partial
+                    else:
+                        np.multiply(upstream, partial, out=rows[row])
+                        written[row] = True
         for row, position in enumerate(self.positions):
-            if position in adjoint:
-                rows[row] = adjoint[position]
+            if not written[row]:
+                # No path to the root (the root constant itself gets its adjoint 1).
+                rows[row] = adjoint.get(position, 0.0)
         return rows
 
 
