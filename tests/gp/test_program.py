@@ -74,3 +74,19 @@ def test_crossover_children_splice_the_parents_levels():
         rebuilt = Program(child.codes, child.constants, fs)
         assert child.node_depths().tolist() == rebuilt.node_depths().tolist()
         assert child.depth == rebuilt.depth
+
+
+def test_depth_outside_a_subtree_is_the_deepest_level_left():
+    from skgp_ehsi.gp.init import TerminalSpec, random_tree
+    from skgp_ehsi.gp.primitives import FunctionSet as _FS
+
+    fs = _FS.from_names(["add", "mul", "tanh"])
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        program = random_tree(rng, 7, "grow", fs, TerminalSpec(2, (-1, 1)))
+        depths = program.node_depths()
+        for start in range(program.size):
+            end = program.subtree_end(start)
+            outside = np.concatenate([depths[:start], depths[end:]])
+            expected = int(outside.max()) if outside.size else 0
+            assert program.depth_outside(start, end) == expected
