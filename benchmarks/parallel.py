@@ -8,8 +8,11 @@ with two workers, and a large one (100,000 samples), where it should get faster.
 says whether the two fits returned the same model (expression and training loss), which the
 library promises for any ``n_jobs``.
 
-Wall time is the measure here (two processes work at once); it needs both cores free, so run
-this family alone.
+Wall time is the measure here (two processes work at once), so this family needs both cores
+free: the runner runs families one after the other, and this one must not run beside another
+job. The worker processes are started by a small parallel fit before the timed ones (loky keeps
+them between fits), so the figures are those of the batching, not of process start-up, which a
+first fit in a session pays once (about a second here).
 """
 
 from __future__ import annotations
@@ -31,9 +34,24 @@ def _fit(X, y, population, generations, seed, n_jobs):
     return model, time.perf_counter() - started
 
 
+def _start_workers(seed) -> None:
+    from skgp_ehsi.gp import parallel
+
+    X, y = throughput.data(200, seed)
+    limit = parallel.MIN_PARALLEL_WORK
+    parallel.MIN_PARALLEL_WORK = 0  # force the parallel path once
+    try:
+        _fit(X, y, 20, 1, seed, 2)
+    finally:
+        parallel.MIN_PARALLEL_WORK = limit
+
+
 def run(settings: dict) -> list[dict]:
     rows = []
+    if not settings["available"]["skgp_ehsi"]:
+        return rows
     seed = settings["seeds"][0]
+    _start_workers(seed)
     for n_samples, generations in settings["parallel_problems"]:
         X, y = throughput.data(n_samples, seed)
         serial, serial_s = _fit(X, y, settings["population"], generations, seed, 1)

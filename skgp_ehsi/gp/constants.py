@@ -2,7 +2,7 @@
 
 The residual is ``sqrt(w) (a + b f(x; c) - y)``; with linear scaling ``a`` and ``b`` are fitted
 together with the constants ``c``, otherwise only ``c``. The Jacobian comes from reverse-mode
-differentiation of the tree (:func:`~skgp_ehsi.gp.evaluate.jacobian_from_tape`, one backward
+differentiation of the tree (:meth:`~skgp_ehsi.gp.evaluate.Tape.jacobian`, one backward
 pass whatever the number of constants) or, for custom primitives without a derivative, from
 forward differences. It is computed only at accepted steps: a rejected trial costs one forward
 pass. The fit works on at most ``MAX_FIT_SAMPLES`` evenly strided samples. Least squares is the

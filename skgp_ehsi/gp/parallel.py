@@ -96,8 +96,9 @@ def score_batch(
 
     One :class:`~skgp_ehsi.gp.evaluate.Evaluator` serves the whole batch, so its work buffers
     are allocated once. Outputs are gathered into blocks of rows that
-    :func:`~skgp_ehsi.gp.fitness.score_block` scores together; a block holds at most
-    ``BLOCK_BYTES``, so memory stays independent of the batch size.
+    :func:`~skgp_ehsi.gp.fitness.score_block` scores together. A block and its two scratch
+    arrays hold ``BLOCK_BYTES`` each, or one output each beyond 65,536 samples, so memory does
+    not grow with the batch size.
     """
     evaluator = Evaluator(data.rows)
     target = Target(data.y, data.sample_weight)

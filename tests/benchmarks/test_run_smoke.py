@@ -14,7 +14,12 @@ def without_competitors(monkeypatch):
         "skgp_ehsi": True, "gplearn": False, "pyoperon": False})
 
 
-def test_quick_run_writes_every_result(tmp_path, without_competitors):
+def test_quick_run_writes_every_result(tmp_path, without_competitors, monkeypatch):
+    from skgp_ehsi.gp import parallel
+
+    # The quick problems are far below the work that makes scoring parallel: force it, so the
+    # parallel family compares a really parallel fit with the serial one.
+    monkeypatch.setattr(parallel, "MIN_PARALLEL_WORK", 0)
     tables = run.main(["--quick", "--problems", "nguyen1", "--out", str(tmp_path), "--quiet",
                        "--fresh"])
     assert set(tables) == set(run.FAMILIES)

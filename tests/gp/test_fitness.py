@@ -59,19 +59,22 @@ def test_block_scoring_gives_the_general_numbers():
     from skgp_ehsi.gp.fitness import Target, score_block
 
     rng = np.random.default_rng(6)
-    y = rng.normal(size=50)
-    outputs = np.array([rng.normal(size=50), np.full(50, 3.0), np.r_[np.nan, np.ones(49)],
-                        np.r_[np.inf, np.ones(49)], np.full(50, 1e200),
-                        1e-300 * rng.normal(size=50), 2.0 + 0.5 * y, np.full(50, -1e308)])
-    for weights in (np.ones(50), rng.uniform(0.5, 2.0, 50)):
-        target = Target(y, weights)
-        scratch = (np.empty((8, 50)), np.empty((8, 50)))
-        for name in ("sse", "mse", "rmse", "r2", "mae"):
-            for scaling in (True, False):
-                expected = [score_output(output, y, weights, BUILTIN_METRICS[name], scaling)
-                            for output in outputs]
-                # Each row's score is the same whatever block it is scored in.
-                for rows in (slice(None), slice(2, 7), slice(6, 7)):
-                    got = score_block(outputs[rows], target, BUILTIN_METRICS[name], scaling,
-                                      scratch)
-                    assert got == expected[rows], (name, scaling, rows)
+    # Lengths on both sides of numpy's unrolled (8) and pairwise (128) summation blocks and
+    # of its 8,192-element buffer: a row sum must match the 1-D sum in every regime.
+    for n in (1, 7, 50, 9000):
+        y = rng.normal(size=n)
+        outputs = np.array([rng.normal(size=n), np.full(n, 3.0), np.r_[np.nan, np.ones(n - 1)],
+                            np.r_[np.inf, np.ones(n - 1)], np.full(n, 1e200),
+                            1e-300 * rng.normal(size=n), 2.0 + 0.5 * y, np.full(n, -1e308)])
+        for weights in (np.ones(n), rng.uniform(0.5, 2.0, n)):
+            target = Target(y, weights)
+            scratch = (np.empty((8, n)), np.empty((8, n)))
+            for name in ("sse", "mse", "rmse", "r2", "mae"):
+                for scaling in (True, False):
+                    expected = [score_output(output, y, weights, BUILTIN_METRICS[name], scaling)
+                                for output in outputs]
+                    # Each row's score is the same whatever block it is scored in.
+                    for rows in (slice(None), slice(2, 7), slice(6, 7)):
+                        got = score_block(outputs[rows], target, BUILTIN_METRICS[name],
+                                          scaling, scratch)
+                        assert got == expected[rows], (n, name, scaling, rows)
