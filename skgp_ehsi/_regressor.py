@@ -23,6 +23,7 @@ from ._results import (
     select_from_front,
     warn_if_poles,
 )
+from ._scaling_terms import supported_scaling
 from ._validation import check_error_is_finite, validate_fit_input, validate_predict_input
 from .gp.evaluate import evaluate, feature_rows
 from .gp.parallel import FitData
@@ -150,7 +151,11 @@ class GPRegressor(RegressorMixin, BaseEstimator):
     Attributes
     ----------
     program_ : Program
-        The selected program, linear scaling included.
+        The selected program, linear scaling included: its intercept and slope, each unless
+        the training data do not support it by the Bayesian information criterion (then 0
+        and 1, the other refitted alone), so that a law found exactly on noisy data is not
+        reported with offset and gain fitted to the noise. ``pareto_front_`` lists the
+        programs as scored, both terms included.
     expression_ : str
         ``program_`` as readable text (6 significant digits) with the feature names.
     best_error_ : float
@@ -163,7 +168,9 @@ class GPRegressor(RegressorMixin, BaseEstimator):
     runs_ : pandas.DataFrame
         One row per run: best error, expression, size, depth, generations, stop reason.
     pareto_front_ : pandas.DataFrame
-        Error against complexity (size) over all runs and generations, non-dominated only.
+        Error against complexity (size) over all runs and generations, non-dominated only:
+        columns ``complexity``, ``error``, ``expression``, ``program`` (both scaling terms
+        included) and ``selected`` (True on the row ``program_`` comes from).
     stop_reason_ : str
         Why the selected run stopped: "generations", "fitness_threshold",
         "n_iter_no_change" or "interrupted".
@@ -307,9 +314,9 @@ class GPRegressor(RegressorMixin, BaseEstimator):
                 callback_factory=report,
             )
         self._run_states, self._seed = states, seed
-        self._set_results(states, names)
+        self._set_results(states, names, data)
 
-    def _set_results(self, states, names) -> None:
+    def _set_results(self, states, names, data: FitData) -> None:
         chosen = best_run(states)
         state = states[chosen]
         front = merged_front(states)
@@ -324,6 +331,9 @@ class GPRegressor(RegressorMixin, BaseEstimator):
             )
         index = select_from_front(front, self.model_selection)
         program, _, intercept, slope = front[index]
+        intercept, slope = supported_scaling(
+            evaluate(program, data.rows), data.y, data.sample_weight, intercept, slope
+        )
         self.program_ = scaled_program(program, intercept, slope)
         # Kept for the JSON export, which records the scaling apart from the program.
         self._linear_scaling = (program, float(intercept), float(slope))
@@ -332,7 +342,7 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         self.history_ = history_frame(state)
         self.n_generations_ = state.n_generations
         self.runs_ = runs_frame(states, names)
-        self.pareto_front_ = pareto_frame(front, names)
+        self.pareto_front_ = pareto_frame(front, names, index)
         self.stop_reason_ = state.stop_reason
         self._expression_names = names
         if any(s.interrupted for s in states) or len(states) < self.n_runs:

@@ -165,9 +165,10 @@ def merged_front(states: Sequence[RunState]) -> list[tuple[Program, float, float
     return archive.front()
 
 
-def pareto_frame(front, names: Sequence[str]) -> pd.DataFrame:
+def pareto_frame(front, names: Sequence[str], selected: int) -> pd.DataFrame:
+    """The front as a table, one row per size; ``selected`` marks the reported model's row."""
     rows = []
-    for program, loss, intercept, slope in front:
+    for k, (program, loss, intercept, slope) in enumerate(front):
         scaled = scaled_program(program, intercept, slope)
         rows.append(
             {
@@ -175,9 +176,12 @@ def pareto_frame(front, names: Sequence[str]) -> pd.DataFrame:
                 "error": loss,
                 "expression": scaled.to_infix(names, EXPRESSION_PRECISION),
                 "program": scaled,
+                "selected": k == selected,
             }
         )
-    return pd.DataFrame(rows, columns=["complexity", "error", "expression", "program"])
+    return pd.DataFrame(
+        rows, columns=["complexity", "error", "expression", "program", "selected"]
+    )
 
 
 def select_from_front(front, criterion: str) -> int:

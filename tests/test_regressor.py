@@ -232,3 +232,18 @@ def test_singularity_check_keeps_a_pole_between_the_samples_out_of_the_model():
     # A warm start re-checks the archive under the current setting.
     parallel.set_params(warm_start=True, singularity_check=False, generations=6).fit(X, y)
     assert all(state.pareto.box is None for state in parallel._run_states)
+
+
+def test_a_law_found_on_noisy_data_is_reported_without_noise_fitted_scaling():
+    rng = np.random.default_rng(0)
+    X = rng.uniform(-2, 2, (200, 3))
+    law = X[:, 0] * X[:, 1]
+    y = law + 0.1 * np.std(law) * rng.normal(size=200)
+    model = GPRegressor(population_size=200, generations=15, random_state=0).fit(X, y)
+    assert model.expression_ in ("x0 * x1", "x1 * x0")
+    # The front keeps the programs as scored; a real offset and gain are kept.
+    assert model.pareto_front_["expression"].str.contains(r"\+").all()
+    row = model.pareto_front_[model.pareto_front_["selected"]]
+    assert len(row) == 1 and row["expression"].iloc[0].endswith("(x1 * x0)")
+    shifted = clone(model).fit(X, 3.0 + 2.0 * y)
+    assert shifted.program_.n_constants == 2 and shifted.expression_.startswith("2.9")

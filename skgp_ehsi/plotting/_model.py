@@ -143,7 +143,9 @@ def plot_pareto_front(
         ax.plot(size[selected], error[selected], "*", color="C3", markersize=14,
                 label="selected model", zorder=3)
         if annotate and "expression" in front.columns:
-            text = str(front["expression"].iloc[selected])
+            # The model's own expression: the front row's may carry scaling terms the
+            # reported model dropped.
+            text = str(getattr(model_or_front, "expression_", front["expression"].iloc[selected]))
             text = text if len(text) <= 60 else text[:57] + "..."
             # Above and to the left of the star, on a white box so the front stays legible.
             ax.annotate(text, (size[selected], error[selected]), xytext=(-12, 28),
@@ -164,6 +166,8 @@ def plot_pareto_front(
 
 
 def _selected_row(model: Any, front: pd.DataFrame) -> int | None:
+    if "selected" in front.columns and front["selected"].any():
+        return int(np.flatnonzero(front["selected"].to_numpy())[0])
     program = getattr(model, "program_", None)
     if program is None or "program" not in front.columns:
         return None
