@@ -234,7 +234,7 @@ def score_block(
     -------
     list of (loss, intercept, slope)
     """
-    name = _FAST_METRICS.get(id(fitness))
+    name = None if fitness.greater_is_better else _FAST_METRICS.get(fitness.function)
     if name is None or not target.unit_weights:
         return [
             score_output(row, target.y, target.sample_weight, fitness, use_linear_scaling)
@@ -282,7 +282,10 @@ def score_block(
     return results
 
 
-_FAST_METRICS = {id(BUILTIN_METRICS[name]): name for name in ("sse", "mse", "rmse", "r2")}
+# Keyed by the metric's function, not by the Fitness object: a joblib worker receives an
+# unpickled copy of the Fitness (another object) with the very same module-level function, and
+# keying by identity sent every parallel batch down the slow general path.
+_FAST_METRICS = {BUILTIN_METRICS[name].function: name for name in ("sse", "mse", "rmse", "r2")}
 # np.sum on a 1-D float array is this very reduction (same pairwise summation, same bits),
 # minus the dispatch layers that cost as much as the sum of 2,000 values.
 _sum = np.add.reduce

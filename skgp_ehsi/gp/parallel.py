@@ -167,9 +167,13 @@ class Scorer:
         # for the workers to let go of the files, every generation; pickling the data with
         # each batch costs far less.
         parallel = Parallel(n_jobs=self.n_jobs, max_nbytes=None)
-        # A few batches per worker balance uneven program sizes without many small tasks.
-        n_batches = min(len(programs), 4 * workers)
-        bounds = np.linspace(0, len(programs), n_batches + 1).astype(int)
+        # Every batch carries a copy of the data (about 9 ms per 4 MB to pickle and send), so
+        # there are only two batches per worker, cut where the node counts, which set the
+        # cost, are even.
+        n_batches = min(len(programs), 2 * workers)
+        sizes = np.cumsum([p.size for p in programs])
+        cuts = np.searchsorted(sizes, sizes[-1] * np.arange(1, n_batches) / n_batches)
+        bounds = [0, *sorted(set((cuts + 1).tolist()) - {0, len(programs)}), len(programs)]
         data = task_argument(self.data)  # on dask: broadcast once per fit, then a future
         batches = parallel(
             delayed(score_batch)(

@@ -78,3 +78,26 @@ def test_block_scoring_gives_the_general_numbers():
                         got = score_block(outputs[rows], target, BUILTIN_METRICS[name],
                                           scaling, scratch)
                         assert got == expected[rows], (n, name, scaling, rows)
+
+
+def test_a_pickled_builtin_metric_keeps_the_fast_block_path(monkeypatch):
+    # A joblib worker scores with an unpickled copy of the Fitness: it must still be
+    # recognised as built-in, or every parallel batch takes the per-row general path.
+    import pickle
+
+    from skgp_ehsi.gp import fitness as fitness_module
+    from skgp_ehsi.gp.fitness import Target, score_block
+
+    rng = np.random.default_rng(0)
+    y = rng.normal(size=40)
+    outputs = rng.normal(size=(3, 40))
+    copy = pickle.loads(pickle.dumps(BUILTIN_METRICS["mse"]))
+    assert copy is not BUILTIN_METRICS["mse"]
+    expected = [score_output(row, y, np.ones(40), copy, True) for row in outputs]
+
+    def general_path(*args):
+        raise AssertionError("the general path was taken")
+
+    monkeypatch.setattr(fitness_module, "score_output", general_path)
+    scratch = (np.empty((3, 40)), np.empty((3, 40)))
+    assert score_block(outputs, Target(y, np.ones(40)), copy, True, scratch) == expected
