@@ -12,7 +12,8 @@ Wall time is the measure here (two processes work at once), so this family needs
 free: the runner runs families one after the other, and this one must not run beside another
 job. The worker processes are started by a small parallel fit before the timed ones (loky keeps
 them between fits), so the figures are those of the batching, not of process start-up, which a
-first fit in a session pays once (about a second here).
+first fit in a session pays once (about 1.5 s here). Each fit runs ``parallel_repeats`` times,
+alternating ``n_jobs``, and the fastest time of each is reported.
 """
 
 from __future__ import annotations
@@ -34,10 +35,12 @@ def _fit(X, y, population, generations, seed, n_jobs):
     return model, time.perf_counter() - started
 
 
-def _start_workers(seed) -> None:
+def _warm_up(seed) -> None:
+    """One small serial fit, and one small parallel fit that starts the worker processes."""
     from skgp_ehsi.gp import parallel
 
     X, y = throughput.data(200, seed)
+    _fit(X, y, 20, 2, seed, 1)
     limit = parallel.MIN_PARALLEL_WORK
     parallel.MIN_PARALLEL_WORK = 0  # force the parallel path once
     try:
@@ -51,11 +54,20 @@ def run(settings: dict) -> list[dict]:
     if not settings["available"]["skgp_ehsi"]:
         return rows
     seed = settings["seeds"][0]
-    _start_workers(seed)
+    _warm_up(seed)
     for n_samples, generations in settings["parallel_problems"]:
         X, y = throughput.data(n_samples, seed)
-        serial, serial_s = _fit(X, y, settings["population"], generations, seed, 1)
-        parallel, parallel_s = _fit(X, y, settings["population"], generations, seed, 2)
+        # Alternated and repeated, the fastest of each kept: the first fit of a process is
+        # slower (caches warm up) and this VM's speed drifts by tens of percent.
+        times = {1: [], 2: []}
+        for n_jobs in (1, 2) * settings["parallel_repeats"]:
+            model, seconds = _fit(X, y, settings["population"], generations, seed, n_jobs)
+            times[n_jobs].append(seconds)
+            if n_jobs == 1:
+                serial = model
+            else:
+                parallel = model
+        serial_s, parallel_s = min(times[1]), min(times[2])
         same = (serial.program_.to_infix() == parallel.program_.to_infix()
                 and serial.best_error_ == parallel.best_error_)
         rows.append({"tool": "skgp_ehsi", "n_samples": n_samples,

@@ -37,7 +37,7 @@ FULL = {
     "scaling_tools": list(tools.TOOLS), "scaling_samples": [1000, 10_000, 100_000, 1_000_000],
     "scaling_population": 100, "scaling_generations": 5, "gplearn_max_samples": 100_000,
     "scaling_populations": [100, 500, 2000], "scaling_population_samples": 2000,
-    "parallel_problems": [(2000, 30), (100_000, 10)],
+    "parallel_problems": [(2000, 30), (100_000, 10)], "parallel_repeats": 2,
 }
 
 QUICK = {
@@ -46,7 +46,7 @@ QUICK = {
     "problems": ["nguyen1", "feynman_I_12_1@0.1"], "time_budget": 0.2, "recovery_seconds": 2.0,
     "scaling_samples": [1000], "scaling_population": 30, "scaling_generations": 2,
     "scaling_populations": [], "scaling_population_samples": 300,
-    "parallel_problems": [(300, 2)],
+    "parallel_problems": [(300, 2)], "parallel_repeats": 1,
 }
 
 
