@@ -23,10 +23,12 @@ from .scatter import task_argument
 __all__ = ["FitData", "Scorer", "programs_to_score", "refit_constants", "score_batch"]
 
 # Below this many node-sample operations in one call, the scorer stays serial. A joblib call
-# costs about 0.05-0.1 s (dispatch, pickling the programs, collecting results; more on a loaded
-# machine) and the serial engine does roughly 3e8 node-samples per second, so a call pays off
-# from about half a second of serial work: e.g. population 500 x size 40 x 10,000 samples. At
-# the issue's 2,000 samples a parallel fit was 14x slower than serial with the old 2e6.
+# costs about 0.02 s plus about 9 ms per batch for every 4 MB of data (more on a loaded
+# machine), the workers' first call about 1.5 s for starting them, and the serial engine does
+# roughly 3e8 node-samples per second; so a call pays off from a few tenths of a second of
+# serial work, and this keeps a margin: e.g. population 500 x size 40 x 10,000 samples. At the
+# issue's 2,000 samples a parallel fit was 14x slower than serial with the old 2e6 (measured
+# before the workers recognised the built-in metrics, when every batch took the slow path).
 MIN_PARALLEL_WORK = 200_000_000
 # Outputs scored together by score_block: large enough that numpy's per-call overhead is paid
 # once for tens of programs at a few thousand samples, small enough to stay in the L2 cache.
