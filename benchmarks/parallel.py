@@ -59,14 +59,12 @@ def run(settings: dict) -> list[dict]:
         X, y = throughput.data(n_samples, seed)
         # Alternated and repeated, the fastest of each kept: the first fit of a process is
         # slower (caches warm up) and this VM's speed drifts by tens of percent.
-        times = {1: [], 2: []}
+        times, models = {1: [], 2: []}, {}
         for n_jobs in (1, 2) * settings["parallel_repeats"]:
-            model, seconds = _fit(X, y, settings["population"], generations, seed, n_jobs)
+            models[n_jobs], seconds = _fit(X, y, settings["population"], generations, seed,
+                                           n_jobs)
             times[n_jobs].append(seconds)
-            if n_jobs == 1:
-                serial = model
-            else:
-                parallel = model
+        serial, parallel = models[1], models[2]
         serial_s, parallel_s = min(times[1]), min(times[2])
         same = (serial.program_.to_infix() == parallel.program_.to_infix()
                 and serial.best_error_ == parallel.best_error_)

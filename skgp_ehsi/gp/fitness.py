@@ -12,9 +12,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .evaluate import evaluate
-from .program import Program
-
 __all__ = [
     "BUILTIN_METRICS",
     "Fitness",
@@ -168,18 +165,6 @@ def score_output(
     if not np.all(np.isfinite(prediction)):
         return np.inf, intercept, slope
     return fitness.loss(y, prediction, sample_weight), intercept, slope
-
-
-def score_program(
-    program: Program,
-    rows: np.ndarray,
-    y: np.ndarray,
-    sample_weight: np.ndarray,
-    fitness: Fitness,
-    use_linear_scaling: bool,
-) -> tuple[float, float, float]:
-    """:func:`score_output` of ``program`` evaluated on ``rows``."""
-    return score_output(evaluate(program, rows), y, sample_weight, fitness, use_linear_scaling)
 
 
 class Target:
