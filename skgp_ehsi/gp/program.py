@@ -10,8 +10,6 @@ Depth counts levels with the root at level 1, as in Bamshad et al. (2015).
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 
 from .primitives import FunctionSet
@@ -50,7 +48,7 @@ class Program:
 
     __slots__ = (
         "_arities", "_arity_list", "_depth", "_depth_list", "_depths", "_functions", "_hash",
-        "_outside_depths", "_terminals", "codes", "constants", "function_set",
+        "_terminals", "codes", "constants", "function_set",
     )
 
     def __init__(self, codes, constants, function_set: FunctionSet, *, validate: bool = True):
@@ -75,7 +73,6 @@ class Program:
         self._arity_list: list[int] | None = None
         self._depths: np.ndarray | None = None
         self._depth_list: list[int] | None = None
-        self._outside_depths: tuple[list[int], list[int]] | None = None
         self._functions: np.ndarray | None = None
         self._terminals: np.ndarray | None = None
         self._depth: int | None = None
@@ -156,15 +153,8 @@ class Program:
 
     def depth_outside(self, start: int, end: int) -> int:
         """Deepest level among the nodes outside ``start:end`` (0 if there are none)."""
-        # Prefix and suffix maxima, built once: a parent is cut by every child made from it,
-        # and two numpy reductions per cut cost more than the rest of a crossover.
-        if self._outside_depths is None:
-            depths = self.depth_list()
-            before = list(itertools.accumulate(depths, max))
-            after = list(itertools.accumulate(reversed(depths), max))[::-1]
-            self._outside_depths = before, after
-        before, after = self._outside_depths
-        return max(before[start - 1] if start else 0, after[end] if end < len(after) else 0)
+        depths = self.depth_list()
+        return max(max(depths[:start], default=0), max(depths[end:], default=0))
 
     @property
     def depth(self) -> int:

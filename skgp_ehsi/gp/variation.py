@@ -36,8 +36,12 @@ def _fits(parent: Program, start: int, end: int, donor_size: int, max_size: int 
     return max_size is None or parent.size - (end - start) + donor_size <= max_size
 
 
-def _depth_after_replacement(parent: Program, start: int, end: int, donor_depth: int) -> int:
-    return max(parent.depth_outside(start, end), parent.depth_list()[start] - 1 + donor_depth)
+def _depth_fits(parent: Program, start: int, end: int, donor_depth: int, max_depth: int) -> bool:
+    if parent.depth_list()[start] - 1 + donor_depth > max_depth:
+        return False
+    # The nodes outside the cut keep their levels, so they are within the limit whenever the
+    # parent is; only a parent from before a lowered max_depth (warm start) needs the scan.
+    return parent.depth <= max_depth or parent.depth_outside(start, end) <= max_depth
 
 
 def _graft(
@@ -52,7 +56,7 @@ def _graft(
         start = _random_node(rng, parent)
         end = parent.subtree_end(start)
         donor = donor_source()
-        if _depth_after_replacement(parent, start, end, donor.depth) <= max_depth and _fits(
+        if _depth_fits(parent, start, end, donor.depth, max_depth) and _fits(
             parent, start, end, donor.size, max_size
         ):
             return parent.replace_subtree(start, donor)
@@ -77,7 +81,7 @@ def crossover(
         # The donor's depth from the other parent's cached levels: no program is built for a
         # donor that turns out too deep.
         donor_depth = max(other_depths[donor_start:donor_end]) - other_depths[donor_start] + 1
-        if _depth_after_replacement(parent, start, end, donor_depth) <= max_depth and _fits(
+        if _depth_fits(parent, start, end, donor_depth, max_depth) and _fits(
             parent, start, end, donor_end - donor_start, max_size
         ):
             return parent.replace_slice(

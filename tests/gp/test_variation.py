@@ -68,6 +68,17 @@ def test_crossover_refuses_too_deep_offspring_and_falls_back_to_the_parent():
         assert child.depth <= 2
 
 
+def test_a_parent_deeper_than_the_limit_only_gives_children_within_it():
+    # A warm start with a lowered max_depth breeds from parents beyond the new limit: a cut
+    # must then remove the too-deep branch, or the parent comes back unchanged.
+    parent = parse("x0 + tanh(tanh(tanh(tanh(x1))))", function_set=FS)
+    donor = parse("x2", function_set=FS)
+    children = [crossover(np.random.default_rng(k), parent, donor, max_depth=4)
+                for k in range(40)]
+    assert all(child is parent or child.depth <= 4 for child in children)
+    assert any(child is not parent for child in children)
+
+
 def test_point_mutation_keeps_shape():
     rng = np.random.default_rng(3)
     program = random_tree(rng, 5, "full", FS, TERMINALS)
