@@ -64,12 +64,19 @@ class ParetoArchive:
         intercepts: np.ndarray,
         slopes: np.ndarray,
     ) -> None:
-        for program, loss, intercept, slope in zip(
-            programs, losses, intercepts, slopes, strict=True
-        ):
-            if not np.isfinite(loss):
-                continue
-            entry = (program, float(loss), float(intercept), float(slope))
+        losses = np.asarray(losses, dtype=float)
+        sizes = np.fromiter((p.size for p in programs), dtype=np.int64, count=len(programs))
+        # Slots only ever improve, so a program that does not beat its slot as the update
+        # starts never will: one vectorised test leaves the loop a few programs a generation.
+        slot_losses = np.full(int(sizes.max(initial=0)) + 1, np.inf)
+        for size, (_, slot_loss, _, _) in self.best_by_size.items():
+            if size < slot_losses.size:
+                slot_losses[size] = slot_loss
+        with np.errstate(invalid="ignore"):
+            contenders = np.flatnonzero(np.isfinite(losses) & (losses < slot_losses[sizes]))
+        for k in contenders.tolist():
+            program, loss = programs[k], losses[k]
+            entry = (program, float(loss), float(intercepts[k]), float(slopes[k]))
             current = self.best_by_size.get(program.size)
             if current is not None and loss >= current[1]:
                 continue

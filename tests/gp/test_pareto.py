@@ -1,0 +1,53 @@
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from skgp_ehsi.gp.init import TerminalSpec, random_tree
+from skgp_ehsi.gp.pareto import InputBox, ParetoArchive
+from skgp_ehsi.gp.primitives import FunctionSet
+
+FS = FunctionSet.from_names(["add", "mul", "div", "sin"])
+TERMINALS = TerminalSpec(2, (-1.0, 1.0))
+BOX = InputBox(np.array([-1.0, -1.0]), np.array([1.0, 1.0]))
+
+
+def _one_by_one(archive, programs, losses):
+    """The archive's rule applied to each program in turn, as the reference."""
+    for program, loss in zip(programs, losses, strict=True):
+        if not np.isfinite(loss):
+            continue
+        current = archive.best_by_size.get(program.size)
+        if current is not None and loss >= current[1]:
+            continue
+        entry = (program, float(loss), 0.0, 1.0)
+        if archive.box.admits(program):
+            archive.best_by_size[program.size] = entry
+        elif not archive.best_by_size:
+            slot = archive.with_poles_by_size.get(program.size)
+            if slot is None or loss < slot[1]:
+                archive.with_poles_by_size[program.size] = entry
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_a_generation_at_once_archives_what_one_program_at_a_time_would(seed):
+    rng = np.random.default_rng(seed)
+    archive, reference = ParetoArchive(BOX), ParetoArchive(BOX)
+    for _ in range(4):  # several generations: slots filled earlier must be respected
+        programs = [random_tree(rng, int(rng.integers(1, 5)), "grow", FS, TERMINALS)
+                    for _ in range(30)]
+        # Few distinct losses, so that ties within and across generations are common.
+        losses = rng.choice([0.5, 1.0, 2.0, np.inf, np.nan], size=len(programs))
+        archive.update(programs, losses, np.zeros(len(programs)), np.ones(len(programs)))
+        _one_by_one(reference, programs, losses)
+        for mine, theirs in ((archive.best_by_size, reference.best_by_size),
+                             (archive.with_poles_by_size, reference.with_poles_by_size)):
+            assert mine.keys() == theirs.keys()
+            assert all(mine[k][0] is theirs[k][0] and mine[k][1] == theirs[k][1]
+                       for k in mine)
+
+
+def test_an_empty_generation_changes_nothing():
+    archive = ParetoArchive(BOX)
+    archive.update([], np.array([]), np.array([]), np.array([]))
+    assert archive.front() == []
