@@ -138,17 +138,13 @@ class _Generation:
         if indices.size == 0:
             return
         scores = self._trim(self._scores)
-        todo, first_of = [], {}
-        for i in indices:
-            program = state.programs[i]
-            if program not in scores and program not in first_of:
-                first_of[program] = len(todo)
-                todo.append(program)
+        programs = [state.programs[i] for i in indices.tolist()]
+        todo = list(dict.fromkeys(p for p in programs if p not in scores))
         results = self.scorer(todo) if todo else []
         for program, (_, loss, intercept, slope) in zip(todo, results, strict=True):
             scores[program] = (loss, intercept, slope)
-        for i in indices:
-            state.losses[i], state.intercepts[i], state.slopes[i] = scores[state.programs[i]]
+        values = np.array([scores[p] for p in programs], dtype=float).reshape(-1, 3)
+        state.losses[indices], state.intercepts[indices], state.slopes[indices] = values.T
         state.evaluations += indices.size
 
     def optimise_constants(self, state: RunState, candidates: np.ndarray) -> None:
