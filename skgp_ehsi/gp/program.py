@@ -108,15 +108,19 @@ class Program:
             self._terminals.flags.writeable = False
         return self._terminals
 
+    def arity_list(self) -> list[int]:
+        """:meth:`arities` as a list, for the per-node walks of variation."""
+        if self._arity_list is None:
+            self._arity_list = self.arities().tolist()
+        return self._arity_list
+
     def subtree_end(self, start: int) -> int:
         """Index one past the last node of the subtree rooted at ``start``."""
         # Each node fills one open slot and opens ``arity`` new ones; the subtree ends when no
         # slot is open. A plain loop over a cached list: a typical subtree has a few nodes,
         # and three numpy calls on the whole tail cost several times more (breeding runs this
         # twice per crossover).
-        if self._arity_list is None:
-            self._arity_list = self.arities().tolist()
-        arities = self._arity_list
+        arities = self.arity_list()
         open_slots, end = 1, start
         while open_slots:
             open_slots += arities[end] - 1
@@ -190,12 +194,14 @@ class Program:
         codes: np.ndarray,
         constants: np.ndarray,
         donor_depths: np.ndarray | None = None,
+        donor_arities: list[int] | None = None,
     ) -> Program:
         """A new program with nodes ``start:end`` (a whole subtree) replaced by a subtree given
         as its ``codes`` and ``constants``; nothing is checked.
 
-        ``donor_depths``, the levels of the donor's nodes in the tree it came from, lets the
-        child's levels be spliced from the parents' instead of recomputed node by node.
+        ``donor_depths``, the levels of the donor's nodes in the tree it came from, and
+        ``donor_arities``, their arities, let the child's levels and arities be spliced from
+        the parents' instead of recomputed node by node.
         """
         child = Program(
             np.concatenate([self.codes[:start], codes, self.codes[end:]]),
@@ -208,6 +214,9 @@ class Program:
             spliced = np.concatenate([depths[:start], donor_depths + shift, depths[end:]])
             spliced.flags.writeable = False
             child._depths = spliced
+        if donor_arities is not None and self._arity_list is not None:
+            arities = self._arity_list
+            child._arity_list = arities[:start] + donor_arities + arities[end:]
         return child
 
     def with_constants(self, values: np.ndarray) -> Program:

@@ -88,6 +88,7 @@ def crossover(
                 start, end, other.codes[donor_start:donor_end],
                 other.constants[donor_start:donor_end],
                 other.node_depths()[donor_start:donor_end],
+                other.arity_list()[donor_start:donor_end],
             )
     return parent
 
