@@ -13,7 +13,10 @@ TERMINALS = TerminalSpec(3, (-1.0, 1.0))
 
 
 def _valid(program: Program, max_depth: int) -> bool:
-    Program(program.codes, program.constants, FS)  # validates the encoding
+    fresh = Program(program.codes, program.constants, FS)  # validates the encoding
+    # Levels and arities spliced from the parents must be those of the tree itself.
+    assert program.depth_list() == fresh.depth_list()
+    assert program.arity_list() == fresh.arity_list()
     return program.depth <= max_depth
 
 
@@ -23,6 +26,7 @@ def test_operators_keep_programs_valid_and_within_max_depth(seed, max_depth):
     rng = np.random.default_rng(seed)
     a = random_tree(rng, int(rng.integers(1, max_depth + 1)), "grow", FS, TERMINALS)
     b = random_tree(rng, int(rng.integers(1, max_depth + 1)), "full", FS, TERMINALS)
+    a.depth_list(), a.arity_list()  # cached, as for a parent already cut, so children splice
     before = (a.key(), b.key())
     children = [
         crossover(rng, a, b, max_depth),
