@@ -122,8 +122,9 @@ def to_c(
 
     Parameters
     ----------
-    model : GPRegressor, Program or str
-        A fitted estimator (its ``program_``, linear scaling included), a program, or infix
+    model : GPRegressor, GPSystemIdentifier, Program or str
+        A fitted estimator (its ``program_``, linear scaling included; for an identifier the
+        first output's one-step model of the regressors ``feature_names_[0]``), a program, or infix
         text.
     function_name : str, default="skgp_model"
         Name of the C function; a C identifier.

@@ -23,9 +23,12 @@ class Model(NamedTuple):
 def resolve_model(model: Any, feature_names: Sequence[str] | None = None) -> Model:
     """The program to export from a fitted estimator, a :class:`Program` or infix text.
 
-    A fitted estimator gives ``program_`` (linear scaling included) and its ``n_features_in_``
-    inputs named as in ``expression_``. A program or text has as many inputs as
-    ``feature_names``, or as the highest ``x<i>`` it uses.
+    A fitted estimator gives ``program_`` (linear scaling included) and its inputs named as in
+    ``expression_``: a ``GPRegressor``'s ``n_features_in_`` features, a
+    ``GPSystemIdentifier``'s regressors ``feature_names_[0]`` (the first output's one-step
+    model: its lagged outputs, inputs and derivatives in, the next increment or output out). A
+    program or text has as many inputs as ``feature_names``, or as the highest ``x<i>`` it
+    uses.
     """
     if hasattr(model, "steps") and hasattr(model, "named_steps"):
         # Exporting only the last step would silently drop the preprocessing before it.
@@ -51,6 +54,12 @@ def resolve_model(model: Any, feature_names: Sequence[str] | None = None) -> Mod
             "Expected a fitted GPRegressor, a Program or an expression string, got "
             f"{type(model).__name__}."
         )
+    if hasattr(model, "feature_names_"):
+        # A dynamic model reads regressors built from the records, not the estimator's inputs.
+        regressors = [str(name) for name in model.feature_names_[0]]
+        raw = regressors if feature_names is None else _checked_names(
+            feature_names, len(regressors), exact=True)
+        return Model(model.program_, expression_names(raw, len(raw)), raw)
     n_features = int(model.n_features_in_)
     if feature_names is not None:
         raw = _checked_names(feature_names, n_features, exact=True)

@@ -71,8 +71,9 @@ def to_numpy_function(model: Any, *, feature_names: Sequence[str] | None = None)
 
     Parameters
     ----------
-    model : GPRegressor, Program or str
-        A fitted estimator (its ``program_``, linear scaling included), a program, or infix
+    model : GPRegressor, GPSystemIdentifier, Program or str
+        A fitted estimator (its ``program_``, linear scaling included; for an identifier the
+        first output's one-step model of the regressors ``feature_names_[0]``), a program, or infix
         text such as ``"x0 * tanh(x1)"``.
     feature_names : sequence of str, optional
         Names of the inputs in column order; default the estimator's ``feature_names_in_``

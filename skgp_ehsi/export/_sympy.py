@@ -92,8 +92,9 @@ def to_sympy(
 
     Parameters
     ----------
-    model : GPRegressor, Program or str
-        A fitted estimator (its ``program_``, linear scaling included), a program, or infix
+    model : GPRegressor, GPSystemIdentifier, Program or str
+        A fitted estimator (its ``program_``, linear scaling included; for an identifier the
+        first output's one-step model of the regressors ``feature_names_[0]``), a program, or infix
         text such as ``"x0 * tanh(x1)"`` (written with ``feature_names`` when given).
     simplify : bool, default=True
         Run :func:`sympy.simplify` (slow for trees of hundreds of nodes; then pass False).

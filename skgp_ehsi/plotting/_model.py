@@ -229,8 +229,9 @@ def plot_tree(
 
     Parameters
     ----------
-    model : GPRegressor, Program or str
-        A fitted estimator (its ``program_``), a program, or infix text.
+    model : GPRegressor, GPSystemIdentifier, Program or str
+        A fitted estimator (its ``program_``; for an identifier the first output's one-step
+        model of the regressors ``feature_names_[0]``), a program, or infix text.
     ax : matplotlib Axes, optional
         Where to draw; default a new figure sized to the tree.
     feature_names : sequence of str, optional
