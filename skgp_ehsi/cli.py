@@ -158,19 +158,26 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"generations x {estimator.population_size} programs.", file=out, flush=True)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", FitInterruptedWarning)
-        # --paper runs the paper's procedure: its GP, no seeds of ours, no output-error refit.
-        procedure = {"prior_knowledge": False, "refine_max_nfev": 0} if args.paper else {}
+        # --paper runs the paper's procedure: its GP, and none of our seeds, linear parts or
+        # output-error refit.
+        procedure = ({"prior_knowledge": False, "refine_max_nfev": 0, "linear_terms": False}
+                     if args.paper else {})
+        stage = ("choosing among {} candidate equations, as GP found them," if args.paper else
+                 "refitting {} candidate equations to their free-run error and choosing")
         try:
             result = run_experiment(
                 records, estimator, features=features, n_models=args.models,
                 on_candidates=lambda n: print(
-                    f"skgp-ehsi: refitting {n} candidate equations to their free-run error "
-                    "and choosing on the held-out end of the training record...",
-                    file=out, flush=True),
+                    f"skgp-ehsi: {stage.format(n)} on the held-out end of the training "
+                    "record...", file=out, flush=True),
                 **procedure,
             )
         except ValueError as error:
             parser.exit(2, f"skgp-ehsi: error: {error}\n")
+        except KeyboardInterrupt:
+            print("skgp-ehsi: interrupted before the first generation was complete; there is "
+                  "nothing to write.", file=sys.stderr)
+            return 130
     interrupted = any(issubclass(w.category, FitInterruptedWarning) for w in caught)
     if interrupted:
         print("skgp-ehsi: interrupted; writing the results of the best models found so far.",

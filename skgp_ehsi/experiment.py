@@ -235,6 +235,7 @@ def run_experiment(
     max_candidates: int = 6,
     max_candidate_size: int = 40,
     refine_max_nfev: int = 40,
+    linear_terms: bool = True,
 ) -> ExperimentResult:
     """Identify the actuator on one record with GP and ARX and score both on every record.
 
@@ -245,7 +246,7 @@ def run_experiment(
     2. The best program of every run and the smallest-error members of the Pareto front (up
        to ``max_candidates``, none over ``max_candidate_size`` nodes) and the prior-knowledge
        seeds become candidates; each gets an explicit linear part (``a + b*x1 + c*x2 + d*x3 +
-       f``) unless it already has one.
+       f``) unless it already has one (and when ``linear_terms``).
     3. Every constant of each candidate is refitted to the free-run (output) error on the
        first ``1 - holdout`` of the training record (:func:`~skgp_ehsi._refine.refine_program`),
        then the candidate is simulated over the whole training record and scored on its
@@ -286,6 +287,10 @@ def run_experiment(
     refine_max_nfev : int, default=40
         Residual evaluations per output-error fit; 0 skips the refinement, so candidates
         compete with the constants GP gave them.
+    linear_terms : bool, default=True
+        Give each candidate the explicit linear part of stage 2. With ``prior_knowledge``
+        and ``refine_max_nfev`` off too, the candidates are the GP's programs as it found
+        them, the paper's procedure (``skgp-ehsi --paper``).
 
     Returns
     -------
@@ -350,7 +355,7 @@ def run_experiment(
     seed_set = FunctionSet.from_names(FUNCTION_SET)
     programs += [parse(text, list(FEATURE_NAMES), seed_set) for text in seeds]
     candidates = [
-        with_linear_terms(program, X_train, increment_train)
+        with_linear_terms(program, X_train, increment_train) if linear_terms else program
         for program in dict.fromkeys(programs)
     ]
     if on_candidates is not None:

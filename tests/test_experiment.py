@@ -105,6 +105,22 @@ def test_a_function_set_without_the_seeds_primitives_still_runs(records):
     assert [report.name for report in result.models] == ["GP 1", "ARX"]
 
 
+def test_the_papers_procedure_reports_the_programs_as_gp_found_them(records):
+    # --paper: no seeds, no explicit linear part, no refit; every candidate is a program of
+    # the GP's own Pareto front or run bests, and GP 1 is one of them, constants and all.
+    short = {name: record.iloc[:400] for name, record in records.items()}
+    gp = small_gp(population_size=30, generations=2)
+    result = run_experiment(short, gp, features=FEATURES, n_models=1, max_candidates=3,
+                            prior_knowledge=False, refine_max_nfev=0, linear_terms=False)
+    fitted = result.estimator
+    found = {program.size for program in fitted.pareto_front_["program"]}
+    found |= set(fitted.runs_["size"])
+    assert set(result.candidates["complexity"]) <= found
+    with_linear = run_experiment(short, gp, features=FEATURES, n_models=1, max_candidates=3,
+                                 prior_knowledge=False, refine_max_nfev=0)
+    assert set(with_linear.candidates["complexity"]) - found  # the linear parts add nodes
+
+
 @pytest.mark.parametrize(
     ("keyword", "value", "message"),
     [("max_candidates", -1, "max_candidates must be an integer >= 0"),

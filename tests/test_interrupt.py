@@ -113,3 +113,47 @@ def test_interrupt_as_a_run_starts_keeps_the_finished_runs(interrupt_after):
         model = GPRegressor(**dict(SETTINGS, generations=3, n_runs=3)).fit(X, y)
     assert len(model.runs_) == 1 and model.runs_["stop_reason"].iloc[0] == "generations"
     assert np.all(np.isfinite(model.predict(X)))
+
+
+def test_interrupt_during_parallel_runs_keeps_the_rounds_done(monkeypatch):
+    # joblib drops runs held by its workers when Ctrl-C reaches the parent; the parent holds
+    # every run's state between rounds, so the completed rounds survive.
+    from skgp_ehsi.gp import runs
+
+    calls = {"n": 0}
+    real_parallel = runs.Parallel
+
+    class InterruptedOnThirdRound(real_parallel):
+        def __call__(self, tasks):
+            calls["n"] += 1
+            if calls["n"] == 3:
+                raise KeyboardInterrupt
+            return super().__call__(tasks)
+
+    monkeypatch.setattr(runs, "Parallel", InterruptedOnThirdRound)
+    monkeypatch.setattr(runs, "ROUND_SECONDS", 0.0)  # rounds of one generation
+    X, y = _data(3)
+    settings = dict(SETTINGS, generations=10, n_runs=2, warm_start=True)
+    model = GPRegressor(n_jobs=2, **settings)
+    with pytest.warns(FitInterruptedWarning):
+        model.fit(X, y)
+    # Two rounds were done: the initial population, then one generation.
+    assert model.runs_["n_generations"].tolist() == [2, 2]
+    assert set(model.runs_["stop_reason"]) == {"interrupted"}
+    assert np.all(np.isfinite(model.predict(X)))
+    model.fit(X, y)  # a warm start finishes both runs: the model of an uninterrupted fit
+    straight = GPRegressor(n_jobs=1, **dict(settings, warm_start=False)).fit(X, y)
+    assert model.expression_ == straight.expression_
+    assert model.runs_["best_error"].tolist() == straight.runs_["best_error"].tolist()
+
+
+def test_interrupt_in_the_first_parallel_round_propagates(monkeypatch):
+    from skgp_ehsi.gp import runs
+
+    class Interrupted(runs.Parallel):
+        def __call__(self, tasks):
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(runs, "Parallel", Interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        GPRegressor(n_jobs=2, **dict(SETTINGS, n_runs=2)).fit(*_data(4))

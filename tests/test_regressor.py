@@ -56,14 +56,37 @@ def test_same_seed_same_model_for_any_n_jobs(monkeypatch):
     pd.testing.assert_frame_equal(serial.history_[columns], parallel.history_[columns])
 
 
-def test_independent_runs_in_parallel_match_serial():
+def test_independent_runs_in_parallel_match_serial(monkeypatch):
+    from skgp_ehsi.gp import runs
+
+    monkeypatch.setattr(runs, "ROUND_SECONDS", 0.0)  # parallel runs cut at every generation
     X, y = _x0x1_tanh(200, 4)
     settings = dict(population_size=40, generations=4, n_runs=3, random_state=5)
     serial = GPRegressor(n_jobs=1, **settings).fit(X, y)
     parallel = GPRegressor(n_jobs=2, **settings).fit(X, y)
     assert serial.expression_ == parallel.expression_
     assert serial.runs_["best_error"].tolist() == parallel.runs_["best_error"].tolist()
+    columns = [c for c in serial.history_.columns if c != "elapsed_seconds"]
+    pd.testing.assert_frame_equal(serial.history_[columns], parallel.history_[columns])
     assert len(serial.runs_) == 3
+
+
+@pytest.mark.parametrize("round_seconds", [0.0, 0.05])
+def test_parallel_runs_stop_by_their_own_rules_as_serial_runs_do(monkeypatch, round_seconds):
+    # Parallel runs advance in rounds (of one generation, or of several, cut where the clock
+    # says); a run that meets a stopping rule inside a round must stop there, as in one go.
+    from skgp_ehsi.gp import runs
+
+    monkeypatch.setattr(runs, "ROUND_SECONDS", round_seconds)
+    X, y = _x0x1_tanh(200, 6)
+    settings = dict(population_size=40, generations=30, n_runs=3, random_state=1,
+                    n_iter_no_change=3)
+    serial = GPRegressor(n_jobs=1, **settings).fit(X, y)
+    parallel = GPRegressor(n_jobs=2, **settings).fit(X, y)
+    columns = [c for c in serial.runs_.columns if c != "elapsed_seconds"]
+    pd.testing.assert_frame_equal(serial.runs_[columns], parallel.runs_[columns])
+    assert "n_iter_no_change" in set(serial.runs_["stop_reason"])
+    assert serial.expression_ == parallel.expression_
     assert serial.best_error_ == serial.runs_["best_error"].min()
 
 

@@ -92,6 +92,10 @@ class RunState:
     stalled: int = 0
     stop_reason: str = ""
     interrupted: bool = False
+    # Constant fits by program, kept between the rounds of a run continued on the same data
+    # (parallel runs): the evaluations they save are counted, so the count, like the model,
+    # must not depend on where a run was cut. See ``evolve(same_data=...)``.
+    constant_fits: dict = field(default_factory=dict, repr=False)
 
     @property
     def n_generations(self) -> int:
@@ -125,7 +129,6 @@ class _Generation:
         self.config = config
         self.scorer = scorer
         self._scores: dict = {}
-        self._fits: dict = {}
         self._limit = self._CACHE_GENERATIONS * max(config.population_size, 1)
 
     def _trim(self, cache: dict) -> dict:
@@ -158,7 +161,7 @@ class _Generation:
         order = np.argsort(state.losses[with_constants], kind="stable")[:n_best]
         chosen = np.asarray(with_constants)[order]
         chosen = chosen[np.isfinite(state.losses[chosen])]
-        fits = self._trim(self._fits)
+        fits = self._trim(state.constant_fits)
         todo, first_of = [], {}
         for i in chosen:
             program = state.programs[i]
@@ -319,8 +322,12 @@ def evolve(
     n_jobs: int | None = None,
     callback: Callable[[RunState], None] | None = None,
     scorer_factory: Callable[..., Scorer] = Scorer,
+    same_data: bool = False,
 ) -> RunState:
     """Run (or, given ``state``, continue) one evolution until a stopping rule fires.
+
+    A continued run forgets its constant fits (the data or the scorer may be new) unless
+    ``same_data`` says they are the ones it was run on so far.
 
     ``scorer_factory(data, config.score_settings, n_jobs)`` builds what scores programs: the
     one-step :class:`Scorer` by default, or any object with its call signature, such as
@@ -341,6 +348,8 @@ def evolve(
             if callback is not None:
                 callback(state)
         else:
+            if not same_data:
+                state.constant_fits = {}
             # A warm start may bring new data or a new singularity_check: re-check the archive.
             state.pareto = state.pareto.with_box(_input_box(config, data))
         state.stop_reason, state.interrupted = "", False  # a warm start resumes an interrupt

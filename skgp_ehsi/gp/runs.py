@@ -7,7 +7,9 @@ score programs inside it instead.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 
 import numpy as np
 from joblib import Parallel, delayed
@@ -17,13 +19,17 @@ from .parallel import FitData, Scorer
 from .program import Program
 from .scatter import task_argument
 
-__all__ = ["best_run", "run_independent"]
+__all__ = ["ROUND_SECONDS", "best_run", "run_independent"]
+
+#: Runs in parallel are advanced in rounds of about this many seconds (see _parallel_runs).
+ROUND_SECONDS = 5.0
 
 
-def _one_run(config, data, generator, seeds, state, callback, n_jobs, scorer_factory=Scorer):
+def _one_run(config, data, generator, seeds, state, callback, n_jobs, scorer_factory=Scorer,
+             same_data=False):
     return evolve(
         config, data, generator, seeds=seeds, state=state, callback=callback, n_jobs=n_jobs,
-        scorer_factory=scorer_factory,
+        scorer_factory=scorer_factory, same_data=same_data,
     )
 
 
@@ -71,13 +77,61 @@ def run_independent(
         # had already made; do not start the others.
         results += [state for state in states[len(results):] if state is not None]
         return results
+    return _parallel_runs(config, data, generators, seeds, states, callbacks, n_jobs,
+                          scorer_factory)
+
+
+def _parallel_runs(config, data, generators, seeds, states, callbacks, n_jobs, scorer_factory):
+    """The runs side by side, advanced in rounds of generations until each one stops.
+
+    A Ctrl-C reaches the parent while the workers hold the runs, and joblib then drops them;
+    between rounds the parent holds every run's state, so an interrupt loses only the round in
+    flight. A run continued from its state is the run made in one go (the warm start's
+    guarantee, constant fits included), so where the rounds end changes nothing in the result,
+    and their length can follow the clock: one generation first, then about ``ROUND_SECONDS``
+    each (every round costs a dispatch of the states and a wait for the slowest run).
+    """
     shared = task_argument(data)  # on dask: broadcast once, not copied into every run
-    return Parallel(n_jobs=n_jobs)(
-        delayed(_one_run)(
-            config, shared, generators[k], seeds, states[k], callbacks[k], 1, scorer_factory
-        )
-        for k in range(n_runs)
-    )
+    step = 1
+    active = list(range(len(states)))
+    first_round = True
+    while active:
+        before = max(0 if states[k] is None else states[k].n_generations for k in active)
+        started = time.perf_counter()
+        # Every run's generation count after this round, capped at the goal.
+        goals = [
+            min(config.generations, (0 if states[k] is None else states[k].n_generations) + step)
+            for k in active
+        ]
+        try:
+            advanced = Parallel(n_jobs=n_jobs)(
+                delayed(_one_run)(
+                    replace(config, generations=goal), shared,
+                    generators[k] if states[k] is None else states[k].rng, seeds, states[k],
+                    callbacks[k], 1, scorer_factory, not first_round,
+                )
+                for k, goal in zip(active, goals, strict=True)
+            )
+            first_round = False
+        except KeyboardInterrupt:
+            kept = [state for state in states if state is not None]
+            if not kept:
+                raise  # nothing found yet: nothing to keep
+            for k in active:  # the runs that were in flight
+                states[k].interrupted, states[k].stop_reason = True, "interrupted"
+            return kept
+        for k, state in zip(active, advanced, strict=True):
+            states[k] = state
+        if any(state.interrupted for state in advanced):
+            return list(states)  # the workers took the Ctrl-C themselves
+        made = max(1, max(state.n_generations for state in advanced) - before)
+        per_generation = (time.perf_counter() - started) / made
+        step = max(1, int(ROUND_SECONDS / max(per_generation, 1e-9)))
+        # A run stopped by its own rule (fitness threshold, no improvement) is done.
+        active = [k for k in active
+                  if states[k].n_generations < config.generations
+                  and states[k].stop_reason == "generations"]
+    return list(states)
 
 
 def best_run(states: Sequence[RunState]) -> int:
