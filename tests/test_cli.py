@@ -125,3 +125,17 @@ def test_interrupt_writes_partial_results(tmp_path, monkeypatch, capsys):
     assert document["interrupted"] is True
     assert document["stop_reason"] == "interrupted"
     assert "interrupted" in capsys.readouterr().out
+
+
+def test_interrupt_before_any_generation_exits_130_without_a_traceback(tmp_path, monkeypatch,
+                                                                       capsys):
+    from skgp_ehsi.gp import evolution
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(evolution, "_initial_state", interrupted)
+    status = cli.main([*SHORT, "--output", str(tmp_path / "out")])
+    assert status == 130
+    assert "nothing to write" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
