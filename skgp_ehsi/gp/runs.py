@@ -13,6 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 from joblib import Parallel, delayed
+from threadpoolctl import threadpool_limits  # a dependency of scikit-learn
 
 from .evolution import EvolutionConfig, RunState, evolve
 from .parallel import FitData, Scorer
@@ -49,6 +50,16 @@ def run_independent(
 
     ``scorer_factory`` is passed to :func:`evolve`; it must pickle for parallel runs.
     """
+    # One BLAS thread in this process, as joblib gives each worker: the products and solves
+    # of constant fitting are too small to gain from threads, whose spinning cost a serial
+    # fit CPU time for nothing and, on a loaded machine, wall time too. Results do not change
+    # (see constants.levenberg_marquardt).
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _runs(config, data, seed, n_runs, seeds, states, n_jobs, callback_factory,
+                     scorer_factory)
+
+
+def _runs(config, data, seed, n_runs, seeds, states, n_jobs, callback_factory, scorer_factory):
     states = list(states or [])
     states += [None] * (n_runs - len(states))
     spawned = np.random.SeedSequence(seed).spawn(n_runs)
