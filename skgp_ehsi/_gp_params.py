@@ -15,6 +15,7 @@ from sklearn.utils._param_validation import Interval, StrOptions
 
 from .gp.evolution import EvolutionConfig
 from .gp.fitness import BUILTIN_METRICS, Fitness
+from .gp.init import BINARY_TOP_LEVELS
 from .gp.parse import ExpressionSyntaxError, parse
 from .gp.primitives import DEFAULT_FUNCTION_SET, FunctionSet
 
@@ -152,6 +153,22 @@ def parse_seed_programs(seed_programs, feature_names, function_set: FunctionSet,
     return programs
 
 
+def _check_max_size_admits_initial_trees(params, low, function_set) -> None:
+    # max_size bounds what variation builds, not generation 0 (whose trees may be larger, for
+    # instance to hold every one of many inputs). A limit below the smallest tree that
+    # init_depth allows would never hold for any program, so it is refused.
+    max_size = params["max_size"]
+    smallest = 2 ** (BINARY_TOP_LEVELS + 1) - 1
+    binary_top = low > BINARY_TOP_LEVELS and function_set.codes_of_arity(2).size
+    if max_size is not None and binary_top and max_size < smallest:
+        raise ValueError(
+            f"max_size={max_size} is below the smallest initial tree: trees of "
+            f"init_depth[0]={low} or more levels start with {BINARY_TOP_LEVELS} levels of "
+            f"binary functions, {smallest} nodes. Raise max_size or lower init_depth[0] to "
+            f"{BINARY_TOP_LEVELS}."
+        )
+
+
 def build_config(params: dict, n_features: int) -> EvolutionConfig:
     """The engine's configuration from validated estimator parameters."""
     function_set = FunctionSet.from_names(params["function_set"])
@@ -175,11 +192,13 @@ def build_config(params: dict, n_features: int) -> EvolutionConfig:
             f"The operator probabilities {', '.join(p_names)} add up to {total:g}; they must "
             "add up to at most 1 (the rest is reproduction)."
         )
-    if params["tournament_size"] > params["population_size"]:
+    tournament = params["selection"] == "tournament"
+    if tournament and params["tournament_size"] > params["population_size"]:
         raise ValueError(
             f"tournament_size={params['tournament_size']} exceeds "
             f"population_size={params['population_size']}."
         )
+    _check_max_size_admits_initial_trees(params, low, function_set)
     metric = params["metric"]
     fitness = BUILTIN_METRICS[metric] if isinstance(metric, str) else metric
     return EvolutionConfig(

@@ -16,6 +16,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from ._gp_params import GP_PARAMETER_CONSTRAINTS, build_config, parse_seed_programs
 from ._identifier_data import (
+    check_initial_output,
     free_run,
     is_record_call,
     is_record_list,
@@ -458,7 +459,8 @@ random_state, verbose
             measured = records.outputs[r] if records.outputs is not None else None
             initial = measured
             if initial_output is not None:
-                initial = np.asarray(initial_output, dtype=float).reshape(-1, self.n_outputs_)
+                initial = check_initial_output(initial_output, self.n_outputs_,
+                                               self.max_lag_)
             speed = records.speeds[r] if records.speeds is not None else None
             runs.append((self._simulate(u, initial, speed), measured))
         return runs
@@ -474,8 +476,8 @@ random_state, verbose
             ``speed="measured"``).
         initial_output : array-like of shape (n_initial,) or (n_initial, n_outputs), optional
             Outputs at the first samples, oldest first, overriding the record's; None and no
-            output columns means starting at rest at 0. Fewer than ``max_lag_ + 1`` samples
-            are padded at the front with the first.
+            output columns means starting at rest at 0. At most ``max_lag_ + 1`` samples;
+            fewer are padded at the front with the first.
 
         Returns
         -------

@@ -24,6 +24,7 @@ from .gp.simulation import Trajectory, make_simulation_data, simulate
 
 __all__ = [
     "Records",
+    "check_initial_output",
     "derivative_states",
     "free_run",
     "is_record_call",
@@ -258,3 +259,28 @@ def free_run(programs, layout, u, initial, initial_speed, max_lag, tau, band):
         if diverged_at[0] >= 0:
             diverged.append(o)
     return prediction, diverged
+
+
+def check_initial_output(initial_output, n_outputs: int, max_lag: int) -> np.ndarray:
+    """``initial_output`` of a free run checked, as (n_initial, n_outputs)."""
+    try:
+        initial = np.asarray(initial_output, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"initial_output must be numbers: {exc}") from exc
+    if initial.ndim == 1 and n_outputs == 1:
+        initial = initial[:, None]
+    if initial.ndim != 2 or initial.shape[1] != n_outputs or initial.shape[0] == 0:
+        expected = "(n_initial,) or " * (n_outputs == 1)
+        raise ValueError(
+            f"initial_output must have shape {expected}(n_initial, {n_outputs}), "
+            f"got {np.shape(initial_output)}."
+        )
+    if initial.shape[0] > max_lag + 1:
+        raise ValueError(
+            f"initial_output has {initial.shape[0]} samples, but the model starts from "
+            f"max_lag_ + 1 = {max_lag + 1}: pass the outputs of the first "
+            f"{max_lag + 1} sample(s)."
+        )
+    if not np.all(np.isfinite(initial)):
+        raise ValueError("initial_output contains NaN or infinity.")
+    return initial

@@ -79,7 +79,8 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         Largest tree allowed, in nodes (before linear scaling adds its two constants);
         larger offspring are refused and the operator retries, as for ``max_depth``. None: no
         limit beyond the depth (the paper's rule, in :data:`PAPER_SETTINGS`). Initial trees
-        are bounded by ``init_depth`` only. 50 is Operon's default ``max_length``; on the
+        are bounded by ``init_depth`` only; a ``max_size`` below the smallest tree it allows
+        (7 nodes from 3 levels on) is refused. 50 is Operon's default ``max_length``; on the
         benchmark problems (with ``model_selection`` and ``singularity_check`` at their
         defaults) it cut the median model from about 100 nodes to about 32 and raised the
         mean test R^2 from 0.970 to 0.985 (``benchmarks/``).

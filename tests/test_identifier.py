@@ -134,6 +134,22 @@ def test_acceleration_needs_speed():
     assert model.feature_names_[0] == ["y", "y_speed", "y_accel", "u0"]
 
 
+@pytest.mark.parametrize(
+    ("initial_output", "message"),
+    [([np.nan], "NaN or infinity"),
+     ([0.1, 0.2, 0.3, 0.4], "has 4 samples, but the model starts from max_lag_ \\+ 1 = 3"),
+     ([[0.1, 0.2]], r"shape \(n_initial,\) or \(n_initial, 1\), got \(1, 2\)"),
+     ([], "shape"),
+     (["a"], "initial_output must be numbers")],
+)
+def test_a_bad_initial_state_is_named(initial_output, message):
+    u = steps(np.random.default_rng(7), 200)
+    model = GPSystemIdentifier(speed=None, output_lags=2, **SMALL).fit(u[:, None],
+                                                                     first_order(u))
+    with pytest.raises(ValueError, match=message):
+        model.predict(u[:, None], initial_output=initial_output)
+
+
 def test_predict_from_a_given_initial_state_and_divergence():
     rng = np.random.default_rng(7)
     u = steps(rng, 200)

@@ -185,11 +185,15 @@ def test_max_size_bounds_every_evolved_program():
         (dict(function_set=["add", "nope"]), "Unknown function 'nope'"),
         (dict(seed_programs=["x0 +"]), "Cannot parse seed program"),
         (dict(const_range=(1.0, -1.0)), "const_range"),
-        (dict(tournament_size=100, population_size=10), "tournament_size"),
+        (dict(selection="tournament", tournament_size=100, population_size=10),
+         "tournament_size"),
+        (dict(max_size=3), "max_size=3 is below the smallest initial tree.*7 nodes"),
+        (dict(function_set=["tanh"]), "require_all_features=True cannot be met"),
         (dict(population_size=1), "population_size"),
         (dict(selection="rank"), "selection"),
         (dict(max_size=0), "max_size"),
-        (dict(seed_programs=["x0 * x1 + x2"], max_size=3), "5 nodes, more than max_size=3"),
+        (dict(seed_programs=["x0 * x1 + x2"], max_size=3, init_depth=(1, 2)),
+         "5 nodes, more than max_size=3"),
     ],
 )
 def test_bad_parameters_are_named(params, message):
@@ -270,3 +274,9 @@ def test_a_law_found_on_noisy_data_is_reported_without_noise_fitted_scaling():
     assert len(row) == 1 and row["expression"].iloc[0].endswith("(x1 * x0)")
     shifted = clone(model).fit(X, 3.0 + 2.0 * y)
     assert shifted.program_.n_constants == 2 and shifted.expression_.startswith("2.9")
+
+
+def test_tournament_size_does_not_bound_a_roulette_population():
+    X, y = _x0x1_tanh(20, 12)
+    model = GPRegressor(population_size=5, generations=2, random_state=0).fit(X, y)
+    assert model.n_generations_ == 2

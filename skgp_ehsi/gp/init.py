@@ -109,14 +109,15 @@ def _with_all_features(rng, program, depth, high, max_depth, function_set, termi
         # Too few leaves: a deeper full tree has more of them.
         depth = min(high, depth + 1)
         program = random_tree(rng, depth, "full", function_set, terminals)
-    binary = FunctionSet(tuple(function_set[c] for c in function_set.codes_of_arity(2)))
+    binary_codes = function_set.codes_of_arity(2)
     needed = 1 + int(np.ceil(np.log2(max(terminals.n_features, 1))))
-    if len(binary.primitives) == 0 or needed > max_depth:
+    if binary_codes.size == 0 or needed > max_depth:
         raise ValueError(
             f"require_all_features=True cannot be met: no tree of up to {max_depth} levels "
             f"with this function set has {terminals.n_features} leaves. Add binary functions, "
             "raise max_depth, or set require_all_features=False."
         )
+    binary = FunctionSet(tuple(function_set[c] for c in binary_codes))
     tree = random_tree(rng, max(needed, depth), "full", binary, terminals)
     # Map the binary-only codes back to the full function set.
     codes = tree.codes.copy()
