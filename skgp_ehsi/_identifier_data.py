@@ -12,6 +12,7 @@ lag, derivative or simulated segment crosses from one experiment into the next):
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -137,6 +138,13 @@ def read_records(
     ``record_mode`` (the estimator was fitted on DataFrame records) reads DataFrames by the
     ``inputs``/``outputs`` columns; otherwise a DataFrame ``X`` holds only inputs.
     """
+    if isinstance(X, Mapping):
+        names = ", ".join(repr(name) for name in list(X)[:3])
+        raise TypeError(
+            f"pass a DataFrame record or a list of them, not a {type(X).__name__} of records "
+            f"({names}{', ...' if len(X) > 3 else ''}): e.g. records['train'], or a list "
+            "of the training records."
+        )
     if record_mode:
         if y is not None:
             raise ValueError(

@@ -32,6 +32,10 @@ def _first_non_numeric(values: Any) -> tuple[Any, int, Any, int] | None:
         frame = pd.DataFrame(array.reshape(array.shape[0], -1))
     for k, column in enumerate(frame.columns):
         series = frame.iloc[:, k]
+        if pd.api.types.is_datetime64_any_dtype(series.dtype) or (
+                pd.api.types.is_timedelta64_dtype(series.dtype)):
+            # pd.to_numeric would turn these into nanosecond counts; numpy refuses them.
+            return column, 0, series.iloc[0], int(series.notna().sum())
         if pd.api.types.is_numeric_dtype(series.dtype):
             continue
         # Numbers written as text ("1.5") convert, as scikit-learn converts them.
@@ -41,6 +45,11 @@ def _first_non_numeric(values: Any) -> tuple[Any, int, Any, int] | None:
             row = int(np.flatnonzero(offending)[0])
             return column, row, series.iloc[row], int(offending.sum())
     return None
+
+
+def _is_conversion_error(exc: Exception) -> bool:
+    """Did converting to float64 fail (text, or dates, which numpy raises a TypeError for)?"""
+    return isinstance(exc, TypeError) or "could not convert" in str(exc)
 
 
 def _explained(**inputs: Any) -> ValueError | None:
@@ -86,8 +95,8 @@ def validate_fit_input(
     _check_unique_columns(X)
     try:
         X, y = validate_data(estimator, X, y, y_numeric=True, dtype=np.float64)
-    except ValueError as exc:
-        explained = _explained(X=X, y=y) if "could not convert" in str(exc) else None
+    except (ValueError, TypeError) as exc:
+        explained = _explained(X=X, y=y) if _is_conversion_error(exc) else None
         if explained is None:
             raise
         raise explained from exc
@@ -112,8 +121,8 @@ def validate_predict_input(estimator: Any, X: Any) -> np.ndarray:
     _check_unique_columns(X)
     try:
         return validate_data(estimator, X, reset=False, dtype=np.float64)
-    except ValueError as exc:
-        explained = _explained(X=X) if "could not convert" in str(exc) else None
+    except (ValueError, TypeError) as exc:
+        explained = _explained(X=X) if _is_conversion_error(exc) else None
         if explained is None:
             raise
         raise explained from exc

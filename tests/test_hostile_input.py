@@ -71,6 +71,10 @@ FIT_ERRORS = {
         pd.DataFrame(X, columns=["a", "a"]), Y, "X has duplicate column names 'a'"
     ),
     "complex_X": (X + 1j, Y, "Complex data not supported"),
+    "datetime_column": (
+        pd.DataFrame({"a": X[:, 0], "when": pd.date_range("2026-01-01", periods=50)}), Y,
+        "X must be numeric, but column 'when', row 0 holds Timestamp",
+    ),
 }
 
 
@@ -296,3 +300,11 @@ def test_free_run_command_of_wrong_shape(one_step_model):
 def test_free_run_command_with_nan(one_step_model):
     with pytest.raises(ValueError, match="command holds NaN or infinite values"):
         simulate_free_run(one_step_model, np.r_[np.nan, U[1:]], 0.0)
+
+
+def test_a_dict_of_records_is_refused_with_what_to_pass():
+    from skgp_ehsi import GPSystemIdentifier
+    from skgp_ehsi.datasets import load_actuator_records
+
+    with pytest.raises(TypeError, match=r"not a dict of records \('train'.*records\['train'\]"):
+        GPSystemIdentifier().fit(load_actuator_records())

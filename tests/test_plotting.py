@@ -210,3 +210,16 @@ def test_no_warning_from_plotting(fit):
         plot_history(model)
         plot_pareto_front(model)
         plot_tree(model)
+
+
+def test_a_plot_the_fitted_model_cannot_make_says_why():
+    from skgp_ehsi import GPSystemIdentifier
+    from skgp_ehsi.plotting import plot_pareto_front
+
+    u = np.sin(np.linspace(0, 20, 120))
+    model = GPSystemIdentifier(population_size=10, generations=1, random_state=0,
+                               speed=None).fit(u[:, None], np.cumsum(u) * 0.01)
+    with pytest.raises(TypeError, match="fitted GPSystemIdentifier has no pareto_front_"):
+        plot_pareto_front(model)
+    with pytest.raises(ValueError, match="not fitted yet"):
+        plot_pareto_front(GPSystemIdentifier())

@@ -27,7 +27,12 @@ def _frame(model_or_frame: Any, attribute: str) -> pd.DataFrame:
     if hasattr(model_or_frame, attribute):
         return getattr(model_or_frame, attribute)
     if hasattr(model_or_frame, "fit"):
-        raise ValueError(f"This {type(model_or_frame).__name__} is not fitted yet.")
+        name = type(model_or_frame).__name__
+        fitted = any(key.endswith("_") and not key.startswith("_")
+                     for key in vars(model_or_frame))
+        if fitted:
+            raise TypeError(f"A fitted {name} has no {attribute}; this plot needs one.")
+        raise ValueError(f"This {name} is not fitted yet.")
     raise TypeError(
         f"Expected a fitted GPRegressor or its {attribute} DataFrame, got "
         f"{type(model_or_frame).__name__}."
