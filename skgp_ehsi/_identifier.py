@@ -37,6 +37,7 @@ from .dynamics import SimulationDivergedWarning, filter_coefficient, speed_step
 from .gp.primitives import DEFAULT_FUNCTION_SET
 from .gp.runs import best_run, run_independent
 from .gp.schedule import run_with_switch
+from .gp.simplify import simplify
 from .gp.simulation import SimulationLayout, make_simulation_data, one_step_data
 
 __all__ = ["GPSystemIdentifier"]
@@ -418,7 +419,7 @@ random_state, verbose
                 "(switch_generation), a shorter horizon or a wider divergence_margin."
             )
         program, _, intercept, slope = front[select_from_front(front, self.model_selection)]
-        program = scaled_program(program, intercept, slope)
+        program = scaled_program(simplify(program), intercept, slope)
         history = history_frame(state)
         history["fitness"] = history.get("fitness", pd.Series(dtype=object))
         history["fitness"] = history["fitness"].fillna(self.fitness)

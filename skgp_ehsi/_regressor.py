@@ -29,6 +29,7 @@ from .gp.evaluate import evaluate, feature_rows
 from .gp.parallel import FitData
 from .gp.primitives import DEFAULT_FUNCTION_SET
 from .gp.runs import best_run, run_independent
+from .gp.simplify import simplify
 
 __all__ = ["FitInterruptedWarning", "GPRegressor", "NonFinitePredictionWarning"]
 
@@ -159,6 +160,9 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         programs as scored, both terms included.
     expression_ : str
         ``program_`` as readable text (6 significant digits) with the feature names.
+        ``program_`` is the selected program simplified without changing its outputs
+        (constant subtrees folded, ``x - x`` and the like removed; see
+        :mod:`skgp_ehsi.gp.simplify`).
     best_error_ : float
         Training error (the metric's loss) of the most accurate program.
     history_ : pandas.DataFrame
@@ -335,6 +339,7 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         intercept, slope = supported_scaling(
             evaluate(program, data.rows), data.y, data.sample_weight, intercept, slope
         )
+        program = simplify(program)  # the same outputs, without evolution's dead weight
         self.program_ = scaled_program(program, intercept, slope)
         # Kept for the JSON export, which records the scaling apart from the program.
         self._linear_scaling = (program, float(intercept), float(slope))

@@ -47,9 +47,14 @@ def _first_non_numeric(values: Any) -> tuple[Any, int, Any, int] | None:
     return None
 
 
+# numpy's TypeError for dates and times in a float array (numpy >= 1.25; () before).
+_DTYPE_PROMOTION_ERROR = getattr(getattr(np, "exceptions", None), "DTypePromotionError", ())
+
+
 def _is_conversion_error(exc: Exception) -> bool:
-    """Did converting to float64 fail (text, or dates, which numpy raises a TypeError for)?"""
-    return isinstance(exc, TypeError) or "could not convert" in str(exc)
+    """Did converting to float64 fail on text or on dates? (Other TypeErrors, such as
+    scikit-learn's for objects that are no numbers at all, keep their own message.)"""
+    return isinstance(exc, _DTYPE_PROMOTION_ERROR) or "could not convert" in str(exc)
 
 
 def _explained(**inputs: Any) -> ValueError | None:

@@ -1,0 +1,61 @@
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from skgp_ehsi.gp.evaluate import evaluate, feature_rows
+from skgp_ehsi.gp.init import TerminalSpec, random_tree
+from skgp_ehsi.gp.parse import parse
+from skgp_ehsi.gp.primitives import BUILTIN_PRIMITIVES, FunctionSet
+from skgp_ehsi.gp.simplify import simplify
+
+ALL = FunctionSet(tuple(BUILTIN_PRIMITIVES.values()))
+# Few inputs and constants drawn from a handful of values, so that constant subtrees, repeated
+# subtrees and the identity constants 0 and 1 are common.
+TERMINALS = TerminalSpec(2, (-1.0, 1.0))
+
+
+def _with_special_constants(rng, program):
+    constants = program.constants.copy()
+    is_constant = program.codes == -1
+    constants[is_constant] = rng.choice([0.0, 1.0, -0.0, 0.5, -2.0, 1e15],
+                                        size=int(is_constant.sum()))
+    return type(program)(program.codes, constants, program.function_set)
+
+
+@settings(max_examples=300, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_simplified_programs_give_the_same_outputs_bit_for_bit(seed):
+    rng = np.random.default_rng(seed)
+    program = _with_special_constants(rng, random_tree(rng, int(rng.integers(1, 7)), "grow",
+                                                        ALL, TERMINALS))
+    simplified = simplify(program)
+    assert simplified.size <= program.size
+    rows = feature_rows(rng.uniform(-3, 3, (200, 2)))
+    with np.errstate(all="ignore"):
+        before, after = evaluate(program, rows), evaluate(simplified, rows)
+    finite = np.isfinite(before)
+    np.testing.assert_array_equal(after[finite], before[finite])
+    assert simplify(simplified).size == simplified.size  # nothing left to do
+
+
+def test_what_the_review_found_in_reported_models_goes():
+    names = ["cmd", "vel"]
+    cases = {
+        "cmd - (cmd - cmd)": "cmd",
+        "tanh(1.35674e+15) * vel": "vel",
+        "vel * (0.537804 - 0.357426)": "vel * 0.180378",
+        "vel / (vel / vel - -0.5 - -0.5)": "vel / 2",
+        # Reassociating (a - c) - c would round differently: left as it is.
+        "(vel - -0.5) - -0.5": "vel - -0.5 - -0.5",
+    }
+    for text, expected in cases.items():
+        assert simplify(parse(text, names)).to_infix(names, precision=6) == expected
+
+
+def test_small_terms_and_custom_functions_are_left_alone():
+    text = "7e-18 * x0 + x1"
+    assert str(simplify(parse(text))) == text
+    program = parse("x0 + 0.0")
+    assert simplify(program) is not program and str(simplify(program)) == "x0"
+    unchanged = parse("x0 * x1")
+    assert simplify(unchanged) is unchanged
