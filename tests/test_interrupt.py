@@ -157,3 +157,22 @@ def test_interrupt_in_the_first_parallel_round_propagates(monkeypatch):
     monkeypatch.setattr(runs, "Parallel", Interrupted)
     with pytest.raises(KeyboardInterrupt):
         GPRegressor(n_jobs=2, **dict(SETTINGS, n_runs=2)).fit(*_data(4))
+
+
+def test_interrupt_in_the_first_parallel_round_of_a_warm_start_keeps_the_old_runs(monkeypatch):
+    # One run fitted, then two asked for: Ctrl-C before the new round completes keeps run 0.
+    from skgp_ehsi.gp import runs
+
+    X, y = _data(5)
+    model = GPRegressor(n_jobs=2, **dict(SETTINGS, generations=3, warm_start=True)).fit(X, y)
+
+    class Interrupted(runs.Parallel):
+        def __call__(self, tasks):
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(runs, "Parallel", Interrupted)
+    model.set_params(n_runs=2, generations=5)
+    with pytest.warns(FitInterruptedWarning):
+        model.fit(X, y)
+    assert len(model.runs_) == 1 and model.runs_["n_generations"].iloc[0] == 3
+    assert np.all(np.isfinite(model.predict(X)))

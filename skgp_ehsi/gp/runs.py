@@ -55,8 +55,11 @@ def run_independent(
     # fit CPU time for nothing and, on a loaded machine, wall time too. Results do not change
     # (see constants.levenberg_marquardt).
     with threadpool_limits(limits=1, user_api="blas"):
-        return _runs(config, data, seed, n_runs, seeds, states, n_jobs, callback_factory,
-                     scorer_factory)
+        results = _runs(config, data, seed, n_runs, seeds, states, n_jobs, callback_factory,
+                        scorer_factory)
+    for state in results:
+        state.constant_fits = {}  # needed between rounds only; a kept model stays small
+    return results
 
 
 def _runs(config, data, seed, n_runs, seeds, states, n_jobs, callback_factory, scorer_factory):
@@ -129,7 +132,8 @@ def _parallel_runs(config, data, generators, seeds, states, callbacks, n_jobs, s
             if not kept:
                 raise  # nothing found yet: nothing to keep
             for k in active:  # the runs that were in flight
-                states[k].interrupted, states[k].stop_reason = True, "interrupted"
+                if states[k] is not None:
+                    states[k].interrupted, states[k].stop_reason = True, "interrupted"
             return kept
         for k, state in zip(active, advanced, strict=True):
             states[k] = state

@@ -22,3 +22,12 @@ def test_fits_run_with_one_blas_thread_and_restore_the_callers():
     # The first call is the estimator's check that the metric is finite on y, before the runs.
     assert len(seen) > 10 and set(seen[1:]) == {1}
     assert [lib["num_threads"] for lib in threadpool_info()] == before
+
+
+def test_a_fitted_model_keeps_no_constant_fit_cache():
+    # The cache travels with a run between parallel rounds; a kept model must not carry it.
+    rng = np.random.default_rng(1)
+    X = rng.uniform(-1, 1, (80, 2))
+    model = GPRegressor(population_size=30, generations=4, n_runs=2, n_jobs=2,
+                        random_state=0).fit(X, np.sin(X[:, 0]) * 0.7 + X[:, 1])
+    assert model._run_states and all(not s.constant_fits for s in model._run_states)
