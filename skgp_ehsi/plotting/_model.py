@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from sklearn.utils.validation import check_is_fitted
 
 from .._results import expression_names
 from ..gp.program import CONSTANT, Program
@@ -27,12 +28,10 @@ def _frame(model_or_frame: Any, attribute: str) -> pd.DataFrame:
     if hasattr(model_or_frame, attribute):
         return getattr(model_or_frame, attribute)
     if hasattr(model_or_frame, "fit"):
-        name = type(model_or_frame).__name__
-        fitted = any(key.endswith("_") and not key.startswith("_")
-                     for key in vars(model_or_frame))
-        if fitted:
-            raise TypeError(f"A fitted {name} has no {attribute}; this plot needs one.")
-        raise ValueError(f"This {name} is not fitted yet.")
+        check_is_fitted(model_or_frame)  # scikit-learn's NotFittedError if it is not
+        raise TypeError(
+            f"A fitted {type(model_or_frame).__name__} has no {attribute}; this plot needs one."
+        )
     raise TypeError(
         f"Expected a fitted GPRegressor or its {attribute} DataFrame, got "
         f"{type(model_or_frame).__name__}."
