@@ -3,7 +3,8 @@
 Every ground-truth problem and seed is fitted once at the accuracy family's equal-evaluation
 settings (population 500, 30 generations, skgp_ehsi's defaults). Each rule then picks one
 program of that fit's front, which is reported as ``GPRegressor`` would report it (the scaling
-terms the data support, :mod:`skgp_ehsi._scaling_terms`), and scored by test R²:
+terms the data support, :mod:`skgp_ehsi._scaling_terms`, simplified by
+:func:`skgp_ehsi.gp.simplify.simplify`), and scored by test R²:
 
 - ``best``: the default, PySR's "best" (:func:`skgp_ehsi._results.select_from_front`);
 - ``accuracy``: the lowest training error;
@@ -42,6 +43,7 @@ from benchmarks.report import md_table  # noqa: E402
 from skgp_ehsi._results import merged_front, scaled_program, select_from_front  # noqa: E402
 from skgp_ehsi._scaling_terms import supported_scaling  # noqa: E402
 from skgp_ehsi.gp.evaluate import evaluate, feature_rows  # noqa: E402
+from skgp_ehsi.gp.simplify import simplify  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
 RULES = ("best", "accuracy", "bic", "aic", "oracle")
@@ -55,6 +57,7 @@ def _reported(front, data):
     for program, _, intercept, slope in front:
         output = evaluate(program, feature_rows(X))
         intercept, slope = supported_scaling(output, y, weights, intercept, slope)
+        program = simplify(program)  # as GPRegressor reports it: the same outputs
         with np.errstate(all="ignore"):
             fitted = intercept + slope * output
             prediction = intercept + slope * evaluate(program, feature_rows(X_test))

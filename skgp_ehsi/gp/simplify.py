@@ -97,7 +97,8 @@ def _simplify(node: _Node, function_set) -> _Node:
         if np.isfinite(value):
             return _constant(value)
     name = primitive.name
-    if len(children) != 2 or BUILTIN_PRIMITIVES.get(name) is not primitive:
+    # Equality, not identity: a program back from a joblib worker holds unpickled copies.
+    if len(children) != 2 or BUILTIN_PRIMITIVES.get(name) != primitive:
         return (code, 0.0, children)
     left, right = children
     if name == "add":

@@ -59,3 +59,13 @@ def test_small_terms_and_custom_functions_are_left_alone():
     assert simplify(program) is not program and str(simplify(program)) == "x0"
     unchanged = parse("x0 * x1")
     assert simplify(unchanged) is unchanged
+
+
+def test_a_program_back_from_a_worker_is_simplified_alike():
+    import pickle
+
+    program = parse("x0 - x0 / x0 + x1 * 1.0")
+    copy = pickle.loads(pickle.dumps(program))  # its function set is an unpickled copy
+    assert copy.function_set[0] is not program.function_set[0]
+    assert str(simplify(copy)) == str(simplify(program)) == "x0 - 1.0 + x1"
+
