@@ -22,6 +22,7 @@ from collections.abc import Callable
 
 import numpy as np
 from scipy.optimize import least_squares
+from threadpoolctl import threadpool_limits  # a dependency of scikit-learn
 
 from .gp.program import CONSTANT, Program
 
@@ -172,8 +173,12 @@ def refine_program(program: Program, problem: RefinementProblem, max_nfev: int =
         return cache[key]
 
     initial = evaluate(start)[0]
-    fit = least_squares(lambda t: evaluate(t)[0], start, jac=lambda t: evaluate(t)[1],
-                        method="trf", x_scale="jac", max_nfev=max_nfev)
+    # One BLAS thread, as in a joblib worker, wherever this runs: the SVDs of this small
+    # Jacobian gain nothing from threads, whose spinning made a serial main job 4x slower on
+    # a loaded machine.
+    with threadpool_limits(limits=1, user_api="blas"):
+        fit = least_squares(lambda t: evaluate(t)[0], start, jac=lambda t: evaluate(t)[1],
+                            method="trf", x_scale="jac", max_nfev=max_nfev)
     if not np.all(np.isfinite(fit.x)) or fit.cost >= 0.5 * float(initial @ initial):
         return program
     return program.with_constants(fit.x)

@@ -156,13 +156,12 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         The selected program, linear scaling included: its intercept and slope, each unless
         the training data do not support it by the Bayesian information criterion (then 0
         and 1, the other refitted alone), so that a law found exactly on noisy data is not
-        reported with offset and gain fitted to the noise. ``pareto_front_`` lists the
-        programs as scored, both terms included.
+        reported with offset and gain fitted to the noise; and simplified without changing
+        its outputs (constant subtrees folded, ``x - x`` and the like removed; see
+        :mod:`skgp_ehsi.gp.simplify`). ``pareto_front_`` lists the programs as scored, both
+        terms included.
     expression_ : str
         ``program_`` as readable text (6 significant digits) with the feature names.
-        ``program_`` is the selected program simplified without changing its outputs
-        (constant subtrees folded, ``x - x`` and the like removed; see
-        :mod:`skgp_ehsi.gp.simplify`).
     best_error_ : float
         Training error (the metric's loss) of the most accurate program.
     history_ : pandas.DataFrame

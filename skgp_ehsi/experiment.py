@@ -30,7 +30,6 @@ import pandas as pd
 from joblib import Parallel, delayed
 from sklearn.base import clone
 from sklearn.linear_model import LinearRegression
-from threadpoolctl import threadpool_limits  # a dependency of scikit-learn
 
 from ._candidates import (
     FEATURE_NAMES,
@@ -367,15 +366,12 @@ def run_experiment(
     split = round((1.0 - holdout) * rows.shape[0])
     estimation = refinement_problem(rows[:split], features, dt)
     whole = refinement_problem(rows, features, dt)
-    # Each fit is independent and deterministic, so the result does not depend on n_jobs. In
-    # this process, as in a joblib worker, scipy's small SVDs get one BLAS thread: with more,
-    # their spinning made a serial run 4x slower on a loaded machine.
+    # Each fit is independent and deterministic, so the result does not depend on n_jobs.
     try:
-        with threadpool_limits(limits=1, user_api="blas"):
-            fits = Parallel(n_jobs=estimator.n_jobs)(
-                delayed(refine_candidate)(program, estimation, whole, split, refine_max_nfev)
-                for program in candidates
-            )
+        fits = Parallel(n_jobs=estimator.n_jobs)(
+            delayed(refine_candidate)(program, estimation, whole, split, refine_max_nfev)
+            for program in candidates
+        )
     except KeyboardInterrupt:
         # Ctrl-C keeps its promise here too: report the candidates as GP left them.
         warnings.warn("Output-error refinement interrupted; the candidates are reported with "
@@ -403,8 +399,7 @@ def run_experiment(
         # constants use the whole record, as any model is refitted after its selection.
         program = scored[i][2]
         if refine_max_nfev:
-            with threadpool_limits(limits=1, user_api="blas"):
-                program = refine_program(program, whole, refine_max_nfev)
+            program = refine_program(program, whole, refine_max_nfev)
         model = ProgramModel(program)
         output = model.predict(X_train)
         # Two forms of one function (x + x and 2 * x, or a structure and the same structure
