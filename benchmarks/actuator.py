@@ -45,7 +45,7 @@ def _evaluate(label, predict, seed, cpu) -> list[dict]:
 
     rows = []
     for name in RECORDS:
-        data = load_actuator(name)
+        data = load_actuator(name, as_frame=False)
         with np.errstate(all="ignore"):
             one_step = rms_error(data.target, predict(data.data))
         with warnings.catch_warnings():
@@ -63,7 +63,7 @@ def _evaluate(label, predict, seed, cpu) -> list[dict]:
 def run(settings: dict) -> list[dict]:
     from skgp_ehsi.datasets import load_actuator
 
-    train = load_actuator("train")
+    train = load_actuator("train", as_frame=False)
     rows = _evaluate("persistence", _persistence, -1, 0.0)
     for seed in settings["seeds"]:
         for tool in tools.TOOLS:

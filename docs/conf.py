@@ -73,10 +73,15 @@ single_pages = ("index", "getting_started", "paper_experiment", "benchmarks")
 html_sidebars = {page: [] for page in single_pages}
 
 # -- Gallery ---------------------------------------------------------------------------------
+# The case study reads a measured record that is not part of the package (its docstring says
+# where it comes from). A build without it leaves that page out instead of failing.
+from skgp_docs import case_study_record  # noqa: E402
+
 sphinx_gallery_conf = {
     "examples_dirs": "examples",
     "gallery_dirs": "auto_examples",
     "filename_pattern": r"/plot_",
+    "ignore_pattern": r"__init__\.py" if case_study_record() else r"plot_hydraulic_actuator",
     # Reading order, from docs/_ext/skgp_docs.py (a dotted name keeps the config picklable).
     "within_subsection_order": "skgp_docs.GalleryOrder",
     "doc_module": ("skgp_ehsi",),

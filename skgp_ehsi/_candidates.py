@@ -26,8 +26,10 @@ __all__ = [
     "FUNCTION_SET",
     "HOLDOUT_BLOCKS",
     "MAIN_JOB_SETTINGS",
+    "SEED_NAMES",
     "HeldOutScore",
     "candidate_programs",
+    "choice_stability",
     "held_out_score",
     "prior_knowledge_seeds",
     "refine_candidate",
@@ -49,6 +51,9 @@ FUNCTION_SET = ("add", "sub", "mul", "tanh")
 #: default ``max_size=50`` it did for 7 of those 8 seeds: on seed 5 a size-limited evolved
 #: program won the held-out tail and lost on ``validation_1`` (15.2 against ARX's 11.2 mrad).
 MAIN_JOB_SETTINGS = {"function_set": FUNCTION_SET, "max_size": None}
+
+#: Origins of the three :func:`prior_knowledge_seeds`, in their order.
+SEED_NAMES = ("seed: linear", "seed: linear + friction", "seed: linear + friction + geometry")
 
 # Slope of the regularised Coulomb-friction seed, relative to the largest training speed:
 # tanh(k * x2) reaches 0.76 at 1 % of that speed, a sign function for all but the slowest motion.
@@ -109,21 +114,35 @@ def prior_knowledge_seeds(X: np.ndarray, increment: np.ndarray) -> list[str]:
     return seeds
 
 
-def candidate_programs(estimator: GPRegressor, max_candidates: int, max_size: int) -> list[Program]:
+def candidate_programs(
+    estimator: GPRegressor, max_candidates: int, max_size: int
+) -> list[tuple[Program, str]]:
     """Best program of each run, then the Pareto front by one-step error, without repeats.
 
-    Programs larger than ``max_size`` nodes are left out: each candidate costs an output-error
-    fit, and large one-step fits (without parsimony, a run's best is usually bloated) are the
-    ones that extrapolate worst. The list stops at ``max_candidates``.
+    Each comes with its origin: ``"run k best"`` or ``"run k front"`` (``k`` from 0; a front
+    member is credited to the first run whose own front holds it); a program found twice keeps
+    its first origin. Programs larger than ``max_size`` nodes are left out: each candidate
+    costs an output-error fit, and large one-step fits (without parsimony, a run's best is
+    usually bloated) are the ones that extrapolate worst. The list stops at ``max_candidates``.
     """
-    programs = [
-        scaled_program(state.best_program, state.best_intercept, state.best_slope)
-        for state in estimator._run_states
+    states = estimator._run_states
+    found = [
+        (scaled_program(state.best_program, state.best_intercept, state.best_slope),
+         f"run {k} best")
+        for k, state in enumerate(states)
     ]
+    run_of: dict[Program, int] = {}
+    for k, state in enumerate(states):
+        for slots in (state.pareto.best_by_size, state.pareto.with_poles_by_size):
+            for program, _, intercept, slope in slots.values():
+                run_of.setdefault(scaled_program(program, intercept, slope), k)
     front = estimator.pareto_front_.sort_values("error", kind="stable")
-    programs += list(front["program"])
-    unique: dict[Program, None] = dict.fromkeys(p for p in programs if p.size <= max_size)
-    return list(unique)[:max_candidates]
+    found += [(program, f"run {run_of.get(program, 0)} front") for program in front["program"]]
+    unique: dict[Program, str] = {}
+    for program, origin in found:
+        if program.size <= max_size:
+            unique.setdefault(program, origin)
+    return list(unique.items())[:max_candidates]
 
 
 def with_linear_terms(program: Program, X: np.ndarray, increment: np.ndarray) -> Program:
@@ -235,3 +254,31 @@ def select_order(scored: list[tuple[HeldOutScore, int]]) -> list[int]:
         order.append(pick)
         left.remove(pick)
     return order
+
+
+def choice_stability(
+    scored: list[tuple[HeldOutScore, int]], origins: list[str], n_runs: int
+) -> dict:
+    """How firmly the data decide the first pick of :func:`select_order`.
+
+    Two readings of the same candidates, so that a user sees when the answer is a coin flip:
+
+    - ``near_ties``: how many candidates (the pick included) have a held-out error within one
+      standard error of the best one, that is, how many the held-out tail cannot tell apart;
+    - ``runs_agreeing`` of ``n_runs``: for each GP run ``k``, the pick among that run's own
+      candidates (origins ``"run k ..."``) and the prior-knowledge seeds (``"seed: ..."``)
+      alone, had only that run been made; how many of those picks are the overall pick.
+    """
+    order = select_order(scored)
+    pick = order[0]
+    best = min(range(len(scored)), key=lambda i: (scored[i][0].rms, scored[i][1]))
+    limit = scored[best][0].rms_limit
+    near_ties = sum(1 for score, _ in scored if score.rms <= limit) if np.isfinite(limit) else 0
+    agreeing = 0
+    for run in range(n_runs):
+        subset = [i for i, o in enumerate(origins)
+                  if o.startswith("seed: ") or o.startswith(f"run {run} ")]
+        if subset:
+            agreeing += subset[select_order([scored[i] for i in subset])[0]] == pick
+    return {"pick_origin": origins[pick], "near_ties": int(near_ties),
+            "runs_agreeing": int(agreeing), "n_runs": int(n_runs)}

@@ -4,18 +4,26 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from .experiment import ExperimentResult
 
 __all__ = ["write_figures"]
 
 
-def write_figures(result: ExperimentResult, directory: Path) -> list[Path]:
-    """Fitness history, free run against measurement per record, commands, Pareto front."""
+def write_figures(result: ExperimentResult, directory: Path, quantity: str = "position",
+                  unit: str | None = "rad", command_unit: str | None = "V") -> list[Path]:
+    """Fitness history, free run against measurement per record, commands, Pareto front.
+
+    ``quantity`` and ``unit`` name the output on the axes, ``command_unit`` the command's
+    unit (no unit where None); the command is labelled by the equations' name for it.
+    """
     import matplotlib
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
+    from .gp.fitness import BUILTIN_METRICS
     from .plotting import plot_commands, plot_history, plot_pareto_front, plot_trajectories
 
     estimator = result.estimator
@@ -24,14 +32,25 @@ def write_figures(result: ExperimentResult, directory: Path) -> list[Path]:
               for name in names]
     titles = [f"{name} ({'training' if name == result.train_record else 'validation'}), "
               "free run" for name in names]
+    shown = int(estimator.runs_["best_error"].to_numpy().argmin())
+    metric = BUILTIN_METRICS.get(estimator.metric, estimator.metric)
+    X, increment = result.train_data
+    # GP 1 and GP 2 were chosen after the search, in free run, with refitted constants: they
+    # are placed by the search's own one-step error, to show where they sit beside its front.
+    chosen = {report.name: (report.complexity,
+                            metric.loss(increment, report.model.predict(X), np.ones(len(X))))
+              for report in result.models if report.name != "ARX"}
     drawings = {
         "fitness_history.png": lambda: plot_history(
-            estimator, title=f"Fitness history (selected run of {estimator.n_runs})"),
-        "free_run.png": lambda: plot_trajectories(panels, titles=titles),
-        "commands.png": lambda: plot_commands(result.records),
-        # The star is the one-step search's own pick; GP 1 and 2 are chosen later, in free run.
+            estimator, title=f"Fitness history of run {shown}, the lowest final error of "
+                             f"{estimator.n_runs} runs"),
+        "free_run.png": lambda: plot_trajectories(panels, titles=titles, quantity=quantity,
+                                                  unit=unit),
+        "commands.png": lambda: plot_commands(result.records, unit=command_unit,
+                                              label=result.variable_names[2]),
         "pareto_front.png": lambda: plot_pareto_front(
-            estimator, title="One-step GP search: Pareto front (star: its most accurate)"),
+            estimator, title="One-step GP search: Pareto front and the reported models",
+            selected_label="the search's own pick (model_selection)", others=chosen),
     }
     written = []
     for file_name, draw in drawings.items():

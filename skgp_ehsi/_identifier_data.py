@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
+import scipy.sparse as sp
 from sklearn.utils.validation import validate_data
 
 from ._results import expression_names
@@ -138,6 +139,12 @@ def read_records(
     ``record_mode`` (the estimator was fitted on DataFrame records) reads DataFrames by the
     ``inputs``/``outputs`` columns; otherwise a DataFrame ``X`` holds only inputs.
     """
+    if sp.issparse(X):
+        # Before the record-list test, which would slice it row by row (scipy < 1.11 cannot).
+        raise TypeError(
+            f"{type(estimator).__name__} does not accept sparse input: a record is a dense "
+            "time series; pass X.toarray()."
+        )
     if isinstance(X, Mapping):
         names = ", ".join(repr(name) for name in list(X)[:3])
         raise TypeError(

@@ -99,6 +99,7 @@ def results_document(result: ExperimentResult, run_info: dict[str, Any]) -> dict
         "records": records,
         "settings": _jsonable(result.settings),
         "models": models,
+        "choice_stability": _jsonable(result.stability),
         "runs": _jsonable(estimator.runs_.reset_index().to_dict(orient="records")),
         "stop_reason": estimator.stop_reason_,
     }
@@ -117,12 +118,14 @@ def _trajectories(result: ExperimentResult, record: str) -> pd.DataFrame:
 
 
 def write_results(
-    result: ExperimentResult, directory: Path, run_info: dict[str, Any], figures: bool = True
+    result: ExperimentResult, directory: Path, run_info: dict[str, Any], figures: bool = True,
+    quantity: str = "position", unit: str | None = "rad", command_unit: str | None = "V",
 ) -> list[Path]:
     """Write everything into ``directory`` (created if needed); return the paths written.
 
     Figures are made when ``figures`` is true and matplotlib is installed; otherwise the return
-    value simply lacks them (the CLI says why).
+    value simply lacks them (the CLI says why). ``quantity``, ``unit`` and ``command_unit``
+    label their axes (no unit where None).
     """
     directory.mkdir(parents=True, exist_ok=True)
     written = []
@@ -145,5 +148,5 @@ def write_results(
     if figures:
         from ._figures import write_figures
 
-        written += write_figures(result, directory)
+        written += write_figures(result, directory, quantity, unit, command_unit)
     return written

@@ -12,6 +12,7 @@ import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
+from ._extras import install_hint
 from .gp.evolution import RunState
 
 __all__ = ["GenerationPrinter", "ProgressBar", "progress_reporter"]
@@ -61,7 +62,7 @@ def _import_tqdm():
     except ImportError as exc:
         raise ImportError(
             "verbose=2 shows a progress bar through the optional dependency tqdm: "
-            'pip install "skgp_ehsi[progress]" (or use verbose=1 for a printed table).'
+            f"{install_hint('progress')}; or use verbose=1 for a printed table."
         ) from exc
     return tqdm
 

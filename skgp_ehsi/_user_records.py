@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .dynamics import derive_speed, infer_sampling_period, validate_record
+from .dynamics import LINE_INDEX, derive_speed, infer_sampling_period, validate_record
 
 __all__ = ["ColumnMap", "read_user_records", "split_record"]
 
@@ -38,10 +38,13 @@ def _read_csv(path: Path) -> pd.DataFrame:
     if not path.is_file():
         raise ValueError(f"{path}: no such file.")
     try:
-        return pd.read_csv(path)
+        frame = pd.read_csv(path)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError,
             OSError) as error:
         raise ValueError(f"{path}: not a readable CSV file ({error}).") from error
+    # Line 1 is the header: errors name the line a user finds in an editor.
+    frame.index = pd.RangeIndex(2, len(frame) + 2, name=LINE_INDEX)
+    return frame
 
 
 def _standard_record(frame: pd.DataFrame, columns: ColumnMap, name: str) -> pd.DataFrame:
@@ -60,7 +63,8 @@ def _standard_record(frame: pd.DataFrame, columns: ColumnMap, name: str) -> pd.D
     )
     if columns.time is not None:
         time = checked[columns.time].to_numpy()
-        period = infer_sampling_period(time, name=f"{name}: {columns.time}")
+        period = infer_sampling_period(time, name=f"{name}: {columns.time}",
+                                       first_line=int(checked.index[0]))
         if columns.sampling_period is not None and not np.isclose(
             period, columns.sampling_period, rtol=1e-2
         ):
@@ -69,7 +73,8 @@ def _standard_record(frame: pd.DataFrame, columns: ColumnMap, name: str) -> pd.D
                 f"--sampling-period is {columns.sampling_period:g} s."
             )
     elif columns.sampling_period is None:
-        raise ValueError(f"{name}: without a time column, give the sampling period.")
+        raise ValueError(f"{name}: without a time column, give the sampling period "
+                         "(--sampling-period SECONDS).")
     else:
         period = columns.sampling_period
         time = np.arange(len(checked)) * period

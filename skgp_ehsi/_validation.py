@@ -47,14 +47,16 @@ def _first_non_numeric(values: Any) -> tuple[Any, int, Any, int] | None:
     return None
 
 
-# numpy's TypeError for dates and times in a float array (numpy >= 1.25; () before).
+# numpy's TypeError for dates and times in a float array (numpy >= 1.25; () before, where
+# the TypeError says "could not be promoted").
 _DTYPE_PROMOTION_ERROR = getattr(getattr(np, "exceptions", None), "DTypePromotionError", ())
 
 
 def _is_conversion_error(exc: Exception) -> bool:
     """Did converting to float64 fail on text or on dates? (Other TypeErrors, such as
     scikit-learn's for objects that are no numbers at all, keep their own message.)"""
-    return isinstance(exc, _DTYPE_PROMOTION_ERROR) or "could not convert" in str(exc)
+    return isinstance(exc, _DTYPE_PROMOTION_ERROR) or any(
+        text in str(exc) for text in ("could not convert", "could not be promoted"))
 
 
 def _explained(**inputs: Any) -> ValueError | None:

@@ -17,11 +17,18 @@ from pathlib import Path
 
 import pandas as pd
 
+from ._extras import install_hint
 from ._gp_params import PAPER_SETTINGS
 from ._regressor import FitInterruptedWarning, GPRegressor
 from ._user_records import ColumnMap, read_user_records, split_record
 from .dynamics import DynamicFeatures
-from .experiment import MAIN_JOB_SETTINGS, ExperimentResult, compare_table, run_experiment
+from .experiment import (
+    MAIN_JOB_SETTINGS,
+    ExperimentResult,
+    compare_table,
+    run_experiment,
+    stability_sentence,
+)
 
 __all__ = ["build_parser", "main"]
 
@@ -83,6 +90,10 @@ def build_parser() -> argparse.ArgumentParser:
                       help="time stamps in seconds, evenly spaced; 'none' if there is none")
     data.add_argument("--sampling-period", type=float,
                       help="sampling period in seconds (needed with --time-column none)")
+    data.add_argument("--units",
+                      help="unit of the position (for example mm or rad), shown in tables and "
+                           "figures; without it none is shown for your own files (the bundled "
+                           "records are in rad)")
     data.add_argument("--speed-time-constant", type=float,
                       help="time constant [s] of the low-pass that produced (or derives) the "
                            "speed; the free-run simulation filters its own speed with it "
@@ -98,7 +109,9 @@ def _load(args: argparse.Namespace) -> tuple[dict[str, pd.DataFrame], DynamicFea
 
         tau = load_actuator().speed_time_constant
         return load_actuator_records(), DynamicFeatures(speed_time_constant=tau), {
-            "source": "bundled simulated actuator records (skgp_ehsi.datasets)"
+            "source": "bundled simulated actuator records (skgp_ehsi.datasets)",
+            "variable_names": ["x1", "x2", "x3"], "quantity": "position",
+            "unit": args.units or "rad", "command_unit": "V",
         }
     time_column = None if args.time_column.lower() == "none" else args.time_column
     columns = ColumnMap(
@@ -115,7 +128,10 @@ def _load(args: argparse.Namespace) -> tuple[dict[str, pd.DataFrame], DynamicFea
     if not args.validation:
         records = split_record(records["train"])
     features = DynamicFeatures(speed_time_constant=args.speed_time_constant)
-    source = {"source": "csv", "files": {name: str(path) for name, path in paths.items()}}
+    source = {"source": "csv", "files": {name: str(path) for name, path in paths.items()},
+              # The equations use the files' own names (paper names only for the bundled data).
+              "variable_names": [args.position_column, args.speed_column, args.command_column],
+              "quantity": args.position_column, "unit": args.units, "command_unit": None}
     return records, features, source
 
 
@@ -132,14 +148,17 @@ def _estimator(args: argparse.Namespace) -> GPRegressor:
                        **MAIN_JOB_SETTINGS, **common)
 
 
-def _print_summary(result: ExperimentResult, stream) -> None:
+def _print_summary(result: ExperimentResult, stream, quantity: str, unit: str | None) -> None:
     table = compare_table(result)
     with pd.option_context("display.width", 160, "display.float_format", "{:.4g}".format):
-        print("\nRMS error [position units], one step ahead and in free run:", file=stream)
+        units = f"[{unit}]" if unit else f"(in the units of {quantity})"
+        print(f"\nRMS error of the {quantity} {units}, one step ahead and in free run:",
+              file=stream)
         print(table.to_string(), file=stream)
-    print("\nEquations (next position):", file=stream)
+    print(f"\nEquations (next {quantity}):", file=stream)
     for report in result.models:
         print(f"  {report.name}: y = {report.equation}", file=stream)
+    print(f"\n{stability_sentence(result.stability)}", file=stream)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -170,6 +189,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 on_candidates=lambda n: print(
                     f"skgp-ehsi: {stage.format(n)} on the held-out end of the training "
                     "record...", file=out, flush=True),
+                variable_names=source["variable_names"],
                 **procedure,
             )
         except ValueError as error:
@@ -182,7 +202,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if interrupted:
         print("skgp-ehsi: interrupted; writing the results of the best models found so far.",
               file=out, flush=True)
-    _print_summary(result, out)
+    _print_summary(result, out, source["quantity"], source["unit"])
     run_info = {
         "tool": "skgp-ehsi",
         "command": ["skgp-ehsi", *(argv if argv is not None else sys.argv[1:])],
@@ -197,11 +217,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             import matplotlib  # noqa: F401
         except ImportError:
             figures = False
-            print('skgp-ehsi: matplotlib is not installed, so no figures; '
-                  'pip install "skgp_ehsi[plot]" to get them.', file=out)
+            print("skgp-ehsi: matplotlib is not installed, so no figures; "
+                  f"{install_hint('plot')} gets them.", file=out)
     from ._outputs import write_results
 
-    written = write_results(result, args.output, run_info, figures=figures)
+    written = write_results(result, args.output, run_info, figures=figures,
+                            quantity=source["quantity"], unit=source["unit"],
+                            command_unit=source["command_unit"])
     print(f"\nskgp-ehsi: wrote {len(written)} files to {args.output}/ in "
           f"{time.perf_counter() - started:.0f} s.", file=out)
     return 130 if interrupted else 0

@@ -35,7 +35,9 @@ from ._candidates import (
     FEATURE_NAMES,
     FUNCTION_SET,
     MAIN_JOB_SETTINGS,
+    SEED_NAMES,
     candidate_programs,
+    choice_stability,
     prior_knowledge_seeds,
     refine_candidate,
     refinement_problem,
@@ -44,7 +46,7 @@ from ._candidates import (
 )
 from ._refine import refine_program
 from ._regressor import FitInterruptedWarning, GPRegressor
-from ._results import EXPRESSION_PRECISION
+from ._results import EXPRESSION_PRECISION, expression_names
 from .dynamics import (
     DynamicFeatures,
     SimulationDivergedWarning,
@@ -68,6 +70,7 @@ __all__ = [
     "compare_table",
     "prior_knowledge_seeds",
     "run_experiment",
+    "stability_sentence",
 ]
 
 
@@ -131,11 +134,24 @@ class ExperimentResult:
     candidates : pandas.DataFrame
         Every GP candidate considered, in the order chosen: its free-run RMS on the held-out
         tail of the training record, the margin one standard error adds to it
-        (``holdout_rms_margin``, in the same units), its complexity and its equation.
+        (``holdout_rms_margin``, in the same units), its complexity, where it came from
+        (``origin``: ``"run k best"``, ``"run k front"`` or one of the prior-knowledge seeds) and
+        its equation.
     records : dict of str to pandas.DataFrame
         The records used, training first.
     train_record : str
         Name of the training record.
+    settings : dict
+        The GP estimator's parameters.
+    stability : dict
+        How firmly the held-out tail decides GP 1 (:func:`~skgp_ehsi._candidates.
+        choice_stability`): ``pick_origin``, ``near_ties`` (candidates within one standard
+        error of the best held-out error) and ``runs_agreeing`` of ``n_runs`` (runs whose own
+        best program and the seeds alone give the same GP 1).
+    variable_names : tuple of str
+        The names of position, speed and command in the equations.
+    train_data : tuple of ndarray
+        The GP's training data: the features ``x1, x2, x3`` and the increments.
     """
 
     models: list[ModelReport]
@@ -144,6 +160,9 @@ class ExperimentResult:
     records: dict[str, pd.DataFrame]
     train_record: str
     settings: dict = field(default_factory=dict)
+    stability: dict = field(default_factory=dict)
+    variable_names: tuple[str, ...] = FEATURE_NAMES
+    train_data: tuple[np.ndarray, np.ndarray] | None = None
 
     def metrics_frame(self) -> pd.DataFrame:
         """All errors in one long table: one row per model and record."""
@@ -211,15 +230,15 @@ def _same_model(output: np.ndarray, seen: np.ndarray, target: np.ndarray) -> boo
     return bool(np.sqrt(np.mean((output - seen) ** 2)) <= SAME_MODEL_SHARE * error)
 
 
-def _next_position_equation(program: Program) -> str:
-    return f"x1 + ({program.to_infix(list(FEATURE_NAMES), EXPRESSION_PRECISION)})"
+def _next_position_equation(program: Program, names: Sequence[str]) -> str:
+    return f"{names[0]} + ({program.to_infix(list(names), EXPRESSION_PRECISION)})"
 
 
-def _arx_equation(model: LinearRegression) -> str:
+def _arx_equation(model: LinearRegression, names: Sequence[str]) -> str:
     terms = " + ".join(
-        f"{coef:.6g}*{name}" for coef, name in zip(model.coef_, FEATURE_NAMES, strict=True)
+        f"{coef:.6g}*{name}" for coef, name in zip(model.coef_, names, strict=True)
     )
-    return f"x1 + ({model.intercept_:.6g} + {terms})".replace("+ -", "- ")
+    return f"{names[0]} + ({model.intercept_:.6g} + {terms})".replace("+ -", "- ")
 
 
 def run_experiment(
@@ -236,6 +255,7 @@ def run_experiment(
     max_candidate_size: int = 40,
     refine_max_nfev: int = 40,
     linear_terms: bool = True,
+    variable_names: Sequence[str] = FEATURE_NAMES,
 ) -> ExperimentResult:
     """Identify the actuator on one record with GP and ARX and score both on every record.
 
@@ -291,6 +311,11 @@ def run_experiment(
         Give each candidate the explicit linear part of stage 2. With ``prior_knowledge``
         and ``refine_max_nfev`` off too, the candidates are the GP's programs as it found
         them, the paper's procedure (``skgp-ehsi --paper``).
+    variable_names : sequence of 3 str, default=("x1", "x2", "x3")
+        How the reported equations name the position, the speed and the command (the CLI
+        passes the columns of a user's files); the search itself always works on
+        ``x1, x2, x3``. Names that are not identifiers are cleaned as ``GPRegressor`` cleans
+        column names.
 
     Returns
     -------
@@ -322,6 +347,10 @@ def run_experiment(
                              ("refine_max_nfev", refine_max_nfev, 0)]:
         if not (isinstance(value, int) and value >= low):
             raise ValueError(f"{name} must be an integer >= {low}, got {value!r}.")
+    if isinstance(variable_names, str) or len(variable_names) != len(FEATURE_NAMES):
+        raise ValueError("variable_names must name the position, the speed and the command, "
+                         f"got {variable_names!r}.")
+    names = expression_names(list(variable_names), len(FEATURE_NAMES))
     if max_candidates == 0 and not prior_knowledge:
         raise ValueError("With max_candidates=0 and prior_knowledge=False there is no GP "
                          "candidate to report.")
@@ -347,16 +376,20 @@ def run_experiment(
         estimator.set_params(seed_programs=[*(estimator.seed_programs or ()), *seeds])
     estimator.fit(pd.DataFrame(X_train, columns=list(FEATURE_NAMES)), increment_train)
 
-    programs = candidate_programs(estimator, max_candidates, max_candidate_size)
+    found = candidate_programs(estimator, max_candidates, max_candidate_size)
     # The seeds compete too. One-step constant fitting tends to drive a seed's friction slope
     # k to a sign function (k ~ 1e4), where the output-error fit has no gradient left to
     # bring it back; the seed as written, from the one-step least-squares start, does not
     # have that problem. Which of them wins is decided on the held-out tail like the rest.
     seed_set = FunctionSet.from_names(FUNCTION_SET)
-    programs += [parse(text, list(FEATURE_NAMES), seed_set) for text in seeds]
+    origin_of: dict[Program, str] = dict(found)
+    for text, origin in zip(seeds, SEED_NAMES[: len(seeds)], strict=True):
+        # A seed that survived in a run's front unchanged is still the seed (every run had it).
+        origin_of[parse(text, list(FEATURE_NAMES), seed_set)] = origin
+    origins = list(origin_of.values())
     candidates = [
         with_linear_terms(program, X_train, increment_train) if linear_terms else program
-        for program in dict.fromkeys(programs)
+        for program in origin_of
     ]
     if on_candidates is not None:
         on_candidates(len(candidates))
@@ -380,12 +413,15 @@ def run_experiment(
         refine_max_nfev = 0
     scored = [(score, program.size, program) for score, program in fits]
     order = select_order([(score, size) for score, size, _ in scored])
+    stability = choice_stability([(score, size) for score, size, _ in scored], origins,
+                                 estimator.n_runs)
     table = pd.DataFrame(
         [
             {"holdout_free_run_rms": scored[i][0].rms,
              "holdout_rms_margin": scored[i][0].rms_limit - scored[i][0].rms,
              "complexity": scored[i][1],
-             "equation": _next_position_equation(scored[i][2])}
+             "origin": origins[i],
+             "equation": _next_position_equation(scored[i][2], names)}
             for i in order
         ]
     )
@@ -408,13 +444,13 @@ def run_experiment(
         if any(_same_model(output, seen, increment_train) for seen in chosen_outputs):
             continue
         chosen_outputs.append(output)
-        equation = _next_position_equation(program)
+        equation = _next_position_equation(program, names)
         models.append(
             _report(f"GP {len(models) + 1}", equation, program.size, model, records, data,
                     features)
         )
     arx = LinearRegression().fit(X_train, increment_train)
-    models.append(_report("ARX", _arx_equation(arx), 4, arx, records, data, features))
+    models.append(_report("ARX", _arx_equation(arx, names), 4, arx, records, data, features))
     return ExperimentResult(
         models=models,
         estimator=estimator,
@@ -422,6 +458,9 @@ def run_experiment(
         records=dict(records),
         train_record=train_record,
         settings=estimator.get_params(deep=False),
+        stability=stability,
+        variable_names=tuple(names),
+        train_data=(X_train, increment_train),
     )
 
 
@@ -431,3 +470,15 @@ def compare_table(result: ExperimentResult, kinds: Sequence[str] = ("one_step_rm
     frame = result.metrics_frame().pivot(index="model", columns="record", values=list(kinds))
     order = [report.name for report in result.models]
     return frame.reindex(order)[[(k, r) for k in kinds for r in result.records]]
+
+
+def stability_sentence(stability: Mapping[str, Any]) -> str:
+    """How firmly GP 1 was chosen, in words (:attr:`ExperimentResult.stability`)."""
+    ties = stability["near_ties"]
+    tie_text = ("no other candidate comes within one standard error of its held-out error"
+                if ties <= 1 else
+                f"{ties - 1} other candidate(s) come within one standard error of its held-out "
+                "error, so the held-out tail cannot tell them apart (GP 1 is the smallest)")
+    return (f"How firm the choice is: GP 1 comes from {stability['pick_origin']}; {tie_text}; "
+            f"{stability['runs_agreeing']} of {stability['n_runs']} GP runs, each alone with "
+            "the seeds, would have chosen the same GP 1.")

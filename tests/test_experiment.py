@@ -32,11 +32,17 @@ def records():
 
 
 @pytest.fixture(scope="module")
-def shortened_main_job(records):
-    """The main job with a small GP search: the bundled records in full, seed 0."""
-    gp = small_gp(population_size=100, generations=6, n_runs=2)
-    return run_experiment(records, gp, features=FEATURES, n_models=1, max_candidates=3,
-                          refine_max_nfev=30)
+def shortened_main_jobs(records):
+    """The main job with a small GP search on the bundled records in full, seeds 0-4."""
+    return [run_experiment(records, small_gp(population_size=100, generations=6, n_runs=2,
+                                             random_state=seed),
+                           features=FEATURES, n_models=1, max_candidates=3, refine_max_nfev=30)
+            for seed in range(5)]
+
+
+@pytest.fixture(scope="module")
+def shortened_main_job(shortened_main_jobs):
+    return shortened_main_jobs[0]
 
 
 def free_run_rms(result, model):
@@ -44,21 +50,45 @@ def free_run_rms(result, model):
     return report.metrics["free_run_rms"]
 
 
-def test_gp1_beats_arx_in_free_run_on_both_validation_records(shortened_main_job):
-    gp1 = free_run_rms(shortened_main_job, "GP 1")
-    arx = free_run_rms(shortened_main_job, "ARX")
-    for record in ("train", "validation_1", "validation_2"):
-        assert gp1[record] < arx[record], (record, gp1[record], arx[record])
+def test_gp1_beats_arx_in_free_run_on_every_record(shortened_main_jobs):
+    # Over seeds 0-9 (numpy 2.4.6) GP 1's free-run RMS over ARX's had the medians 0.14
+    # (training), 0.45 and 0.32 (validation); one seed in ten lost to ARX on a validation
+    # record (ratio 1.64), so the claim is the median over seeds 0-4, per record.
+    ratios = np.array([free_run_rms(result, "GP 1") / free_run_rms(result, "ARX")
+                       for result in shortened_main_jobs])
+    assert np.all(np.median(ratios, axis=0) < 0.7), ratios
 
 
 def test_candidates_are_ranked_on_the_training_holdout(shortened_main_job):
     table = shortened_main_job.candidates
     assert list(table.columns) == ["holdout_free_run_rms", "holdout_rms_margin",
-                                   "complexity", "equation"]
+                                   "complexity", "origin", "equation"]
+    assert table["origin"].str.fullmatch(r"run [01] (best|front)|seed: .+").all()
+    assert table["origin"].str.startswith("seed: ").sum() == 3
     # At most 3 GP candidates, plus the 3 prior-knowledge seeds.
     assert 4 <= len(table) <= 6
     assert table["equation"].str.contains("tanh").any()
     assert np.all(np.isfinite(table["holdout_free_run_rms"].iloc[:1]))
+
+
+def test_the_report_says_how_firm_the_choice_is(shortened_main_job):
+    stability = shortened_main_job.stability
+    table = shortened_main_job.candidates
+    assert stability["pick_origin"] == table["origin"].iloc[0]
+    assert 1 <= stability["near_ties"] <= len(table)
+    assert 0 <= stability["runs_agreeing"] <= stability["n_runs"] == 2
+
+
+def test_equations_use_the_given_variable_names(records):
+    short = {name: record.iloc[:600] for name, record in records.items()}
+    result = run_experiment(short, small_gp(), features=FEATURES, n_models=1,
+                            max_candidates=1, refine_max_nfev=0,
+                            variable_names=["angle [deg]", "rate", "valve"])
+    for equation in [*result.candidates["equation"], *(m.equation for m in result.models)]:
+        assert equation.startswith("angle_deg + ("), equation
+        assert not any(name in equation for name in ("x1", "x2", "x3")), equation
+    with pytest.raises(ValueError, match="variable_names must name"):
+        run_experiment(short, small_gp(), features=FEATURES, variable_names=["a", "b"])
 
 
 def test_validation_records_do_not_influence_the_choice(records):

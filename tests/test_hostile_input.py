@@ -88,7 +88,9 @@ SAMPLE_WEIGHT_ERRORS = {
     "negative": (np.r_[-1.0, np.ones(49)], "Negative values in data passed to `sample_weight`"),
     "nan": (np.r_[np.nan, np.ones(49)], "Input sample_weight contains NaN"),
     "inf": (np.r_[np.inf, np.ones(49)], "Input sample_weight contains infinity"),
-    "all_zero": (np.zeros(50), "Sample weights must contain at least one non-zero number"),
+    # scikit-learn >= 1.9 says the first; on older releases our own check says the second.
+    "all_zero": (np.zeros(50), "Sample weights must contain at least one non-zero number"
+                               "|sample_weight must have a positive sum"),
     "wrong_length": (np.ones(49), re.escape("sample_weight.shape == (49,), expected (50,)")),
 }
 
@@ -276,7 +278,8 @@ def test_record_with_a_duplicate_column():
     record = pd.concat([RECORD, RECORD[["position"]]], axis=1)
     with pytest.raises(ValueError, match="record: column 'position' appears 2 times"):
         make_one_step_data(record)
-    with pytest.raises(ValueError, match="'position' 2 times"):
+    # scikit-learn >= 1.9 finds it first ("'position' 2 times"); before, our own check does.
+    with pytest.raises(ValueError, match=r"'position' (appears )?2 times"):
         DynamicFeatures().fit(record)
 
 

@@ -84,8 +84,8 @@ def test_plot_pareto_front_marks_the_selected_model(fit):
     ax = plot_pareto_front(model)
     assert _labels(ax) == ["non-dominated programs", "selected model"]
     star = ax.get_lines()[1]
-    assert star.get_xdata()[0] == model.pareto_front_["complexity"].iloc[-1]
-    assert model.pareto_front_["selected"].iloc[-1]
+    selected = model.pareto_front_[model.pareto_front_["selected"]]
+    assert len(selected) == 1 and star.get_xdata()[0] == selected["complexity"].iloc[0]
     assert ax.texts and ax.texts[0].get_text()[:10] == model.expression_[:10]
     assert _png_size(ax.figure) > 5000
 

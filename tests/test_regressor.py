@@ -23,23 +23,36 @@ def _x0x1_tanh(n, seed):
     return X, X[:, 0] * X[:, 1] + np.tanh(X[:, 2])
 
 
-def test_finds_x0_x1_plus_tanh_x2():
-    X, y = _x0x1_tanh(400, 0)
-    X_test, y_test = _x0x1_tanh(400, 1)
-    model = GPRegressor(population_size=200, generations=30, random_state=0).fit(X, y)
-    assert model.score(X_test, y_test) > 0.9999
+def test_the_quickstart_recovers_its_law_over_seeds():
+    # examples/quickstart.py over random_state 0-4: its data, its settings (the best of four
+    # runs). Measured over seeds 0-9 (benchmarks/results/headline.md, numpy 2.4.6, x86_64):
+    # one run finds the law exactly for 6 seeds of 10 (held-out R^2 0.992-1 otherwise), the
+    # best of four for 10 of 10. A run's chance of about 0.6 makes all four fail for a seed
+    # with a chance of about 3 %, so the claim is 4 of 5 seeds exact and every seed close.
+    from benchmarks.headline import EXACT_R2, quickstart_data
+
+    X, y, X_test, y_test = quickstart_data()
+    scores = [GPRegressor(population_size=200, generations=30, n_runs=4, random_state=seed)
+              .fit(X, y).score(X_test, y_test) for seed in range(5)]
+    assert sum(score > EXACT_R2 for score in scores) >= 4, scores
+    assert min(scores) > 0.99, scores
 
 
-def test_finds_the_papers_solution_1_structure():
-    # Linear terms plus tanh terms in three inputs, like the paper's Solution 1.
+def test_fits_the_papers_solution_1_family_better_than_least_squares():
+    # Linear terms plus tanh terms in three inputs, like the paper's Solution 1. A linear least-
+    # squares fit already reaches 1 - R^2 = 1.6e-6 on the test half, so the claim is to do
+    # better than that: over seeds 0-9 (numpy 2.4.6) 1 - R^2 was 0 to 1.7e-6, median 4.5e-7
+    # over seeds 0-4.
     rng = np.random.default_rng(2)
     X = rng.uniform(-1, 1, (600, 3))
     truth = 0.98 * X[:, 0] + 0.01 * X[:, 1] + 0.002 * np.tanh(5 * X[:, 2]) - 0.003 * np.tanh(
         2 * X[:, 1])
-    model = GPRegressor(population_size=300, generations=40, random_state=1,
-                        function_set=("add", "sub", "mul", "tanh"))
-    model.fit(X[:400], truth[:400])
-    assert model.score(X[400:], truth[400:]) > 0.9999
+    losses = []
+    for seed in range(5):
+        model = GPRegressor(population_size=300, generations=40, random_state=seed,
+                            function_set=("add", "sub", "mul", "tanh"))
+        losses.append(1.0 - model.fit(X[:400], truth[:400]).score(X[400:], truth[400:]))
+    assert np.median(losses) < 1e-6, losses
 
 
 def test_same_seed_same_model_for_any_n_jobs(monkeypatch):
@@ -271,7 +284,7 @@ def test_a_law_found_on_noisy_data_is_reported_without_noise_fitted_scaling():
     # The front keeps the programs as scored; a real offset and gain are kept.
     assert model.pareto_front_["expression"].str.contains(r"\+").all()
     row = model.pareto_front_[model.pareto_front_["selected"]]
-    assert len(row) == 1 and row["expression"].iloc[0].endswith("(x1 * x0)")
+    assert len(row) == 1 and row["expression"].iloc[0].endswith(("(x1 * x0)", "(x0 * x1)"))
     shifted = clone(model).fit(X, 3.0 + 2.0 * y)
     assert shifted.program_.n_constants == 2 and shifted.expression_.startswith("2.9")
 

@@ -5,6 +5,9 @@
 - ``cli-help``: the ``skgp-ehsi --help`` text of the installed command line.
 - ``benchmark-results``: the Markdown reports in ``benchmarks/results/`` of the repository,
   included as they are when the build runs, or a note saying none were there.
+
+It also tells ``conf.py`` whether the case study's measured record is there
+(:func:`case_study_record`).
 """
 
 from __future__ import annotations
@@ -19,6 +22,23 @@ from sphinx.util.nodes import nested_parse_with_titles
 
 REPO = Path(__file__).resolve().parents[2]
 RESULTS = REPO / "benchmarks" / "results"
+
+
+CASE_STUDY_RECORD = Path("hydraulic_actuator") / "hydraulic_actuator.csv"
+
+
+def case_study_record() -> Path | None:
+    """The measured record the case-study example reads, where that example looks for it.
+
+    In the folder ``$SKGP_EHSI_DATA``, or in ``shared/data`` above the documentation's
+    repository; None when it is in neither (a clone without the development data).
+    """
+    places = [Path(os.environ["SKGP_EHSI_DATA"])] if os.environ.get("SKGP_EHSI_DATA") else []
+    places += [folder / "shared" / "data" for folder in [REPO, *REPO.parents]]
+    for place in places:
+        if (place / CASE_STUDY_RECORD).is_file():
+            return place / CASE_STUDY_RECORD
+    return None
 
 
 def _literal(value) -> str:

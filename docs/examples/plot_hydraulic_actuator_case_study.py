@@ -10,8 +10,15 @@ output the oil pressure in it; 1024 samples, the first half for estimation, the 
 validation, and the task is the usual one: simulate the pressure from the valve opening alone
 and score the RMS error on the validation half.
 
-The record is not part of the package: it lives beside the repository, in
-``shared/data/hydraulic_actuator/``, with its own README.
+The record is not part of the package. The example looks for
+``shared/data/hydraulic_actuator/hydraulic_actuator.csv`` in the working directory and each
+folder above it (where the project's development checkout keeps it), or in the folder that the
+environment variable ``SKGP_EHSI_DATA`` names. Without it, the example stops with a message
+that says how to get the record: it is the DaISy data set "Data of a hydraulic actuator"
+(De Moor et al., KU Leuven), whose two columns are the valve opening and the oil pressure; save
+them as a CSV with the columns ``split`` (``estimation`` for the first 512 samples,
+``validation`` for the rest), ``k``, ``u_valve_opening`` and ``p_oil_pressure``. The
+documentation build leaves this page out when the record is missing.
 """
 
 # %%
@@ -19,6 +26,7 @@ The record is not part of the package: it lives beside the repository, in
 # ----------
 # The file gives no sampling period and no units (the values are scaled), so time counts
 # samples. The pipeline tools take the record's own column names.
+import os
 import warnings
 from pathlib import Path
 
@@ -38,13 +46,25 @@ from skgp_ehsi.dynamics import (
     simulate_record,
 )
 
+RECORD = "hydraulic_actuator/hydraulic_actuator.csv"
 
-def find_record(name="shared/data/hydraulic_actuator/hydraulic_actuator.csv"):
-    """The record's path, looked for in the working directory and each folder above it."""
-    for folder in [Path.cwd(), *Path.cwd().parents]:
-        if (folder / name).is_file():
-            return folder / name
-    raise FileNotFoundError(f"{name} not found above {Path.cwd()}.")
+
+def find_record():
+    """The record's path: in $SKGP_EHSI_DATA, or in shared/data above the working directory."""
+    places = [Path(os.environ["SKGP_EHSI_DATA"])] if os.environ.get("SKGP_EHSI_DATA") else []
+    places += [folder / "shared" / "data" for folder in [Path.cwd(), *Path.cwd().parents]]
+    for place in places:
+        if (place / RECORD).is_file():
+            return place / RECORD
+    raise SystemExit(
+        f"This example needs the measured record {RECORD}, which is not part of the package "
+        f"and was not found in $SKGP_EHSI_DATA or in shared/data above {Path.cwd()}. It is "
+        "the DaISy data set 'Data of a hydraulic actuator' (De Moor et al., KU Leuven): save "
+        "its valve opening and oil pressure as a CSV with the columns split (estimation for "
+        "the first 512 samples, validation for the rest), k, u_valve_opening and "
+        "p_oil_pressure, then set SKGP_EHSI_DATA to the folder that holds "
+        "hydraulic_actuator/."
+    )
 
 
 data = pd.read_csv(find_record())

@@ -73,7 +73,7 @@ def load_actuator(
     record: str = "train",
     *,
     return_X_y: bool = False,
-    as_frame: bool = False,
+    as_frame: bool = True,
 ) -> Bunch | tuple:
     """Load one record of the simulated EHA arm as a one-step-ahead regression problem.
 
@@ -95,24 +95,28 @@ def load_actuator(
         different kind of command.
     return_X_y : bool, default=False
         Return ``(data, target)`` instead of a Bunch.
-    as_frame : bool, default=False
-        Give ``data`` as a DataFrame and ``target`` as a Series, and fill ``frame``.
+    as_frame : bool, default=True
+        Give ``data`` as a DataFrame with the paper's column names ``x1, x2, x3`` and
+        ``target`` as a Series ``y``, and fill ``frame``; False gives plain arrays. The
+        default differs from scikit-learn's ``load_*`` (False there) so that any estimator
+        fitted on ``data`` names the paper's variables: with arrays, ``GPRegressor`` would
+        print its equation in ``x0, x1, x2``.
 
     Returns
     -------
     data : :class:`~sklearn.utils.Bunch`
         Dictionary-like object with the attributes
 
-        data : {ndarray, DataFrame} of shape (n_samples - 1, 3)
+        data : {DataFrame, ndarray} of shape (n_samples - 1, 3)
             ``x1`` = position[k], ``x2`` = speed[k], ``x3`` = command[k].
-        target : {ndarray, Series} of shape (n_samples - 1,)
+        target : {Series, ndarray} of shape (n_samples - 1,)
             ``y`` = position[k + 1].
         feature_names : list of str
             ``["x1", "x2", "x3"]``.
         target_names : list of str
             ``["y"]``.
         frame : DataFrame of shape (n_samples - 1, 4) or None
-            ``data`` and ``target`` together when ``as_frame=True``.
+            ``data`` and ``target`` together when ``as_frame=True``, else None.
         record : DataFrame of shape (n_samples, 7)
             The raw time series, see :func:`load_actuator_records`.
         record_name : str
@@ -132,11 +136,13 @@ def load_actuator(
     >>> data = load_actuator()
     >>> data.data.shape, data.target.shape
     ((2999, 3), (2999,))
-    >>> bool(data.target[0] == data.data[1, 0])
-    True
-    >>> X, y = load_actuator("validation_1", return_X_y=True, as_frame=True)
-    >>> list(X.columns), y.name
+    >>> list(data.data.columns), data.target.name
     (['x1', 'x2', 'x3'], 'y')
+    >>> bool(data.target.iloc[0] == data.data["x1"].iloc[1])
+    True
+    >>> X, y = load_actuator("validation_1", return_X_y=True, as_frame=False)
+    >>> X.shape, type(y).__name__
+    ((2999, 3), 'ndarray')
     """
     name = _check_record(record)
     for flag, label in ((return_X_y, "return_X_y"), (as_frame, "as_frame")):

@@ -6,7 +6,7 @@ matters, in free run (:func:`simulate_record`, :func:`simulate_free_run`) or k s
 (:func:`predict_k_step`), with :func:`rms_error`, :func:`nrmse` and :func:`fit_percent`.
 """
 
-from ._records import RECORD_COLUMNS, infer_sampling_period, validate_record
+from ._records import LINE_INDEX, RECORD_COLUMNS, infer_sampling_period, validate_record
 from .derivative import derive_speed, filter_coefficient, speed_step
 from .features import DynamicFeatures, feature_names, lag_matrix, make_one_step_data
 from .metrics import fit_percent, nrmse, rms_error
@@ -20,6 +20,7 @@ from .simulate import (
 )
 
 __all__ = [
+    "LINE_INDEX",
     "RECORD_COLUMNS",
     "DynamicFeatures",
     "KStepPrediction",

@@ -21,9 +21,20 @@ RECORD_COLUMNS = ("time", "command", "position", "speed")
 _DEFAULT_TIME_RTOL = 1e-2
 
 
+#: Index name of a frame read from a file whose index holds the file's line numbers (as
+#: the command line's CSV reader sets it): errors then name the line a user can look up.
+LINE_INDEX = "line"
+
+
+def _row(row: int, first_line: int | None) -> str:
+    return f"row {row}" if first_line is None else f"data row {row} (line {first_line + row})"
+
+
 def _where(frame: pd.DataFrame, row: int) -> str:
     """Describe a row by position, and by index label when the two differ."""
     label = frame.index[row]
+    if frame.index.name == LINE_INDEX:
+        return f"data row {row} (line {label})"
     if isinstance(frame.index, pd.RangeIndex) and label == row:
         return f"row {row}"
     return f"row {row} (index {label!r})"
@@ -60,7 +71,8 @@ def _check_finite(frame: pd.DataFrame, column: str, values: np.ndarray, name: st
 
 
 def infer_sampling_period(
-    time: Sequence[float] | np.ndarray, *, rtol: float = _DEFAULT_TIME_RTOL, name: str = "time"
+    time: Sequence[float] | np.ndarray, *, rtol: float = _DEFAULT_TIME_RTOL, name: str = "time",
+    first_line: int | None = None,
 ) -> float:
     """Sampling period of evenly spaced, increasing time stamps.
 
@@ -75,6 +87,9 @@ def infer_sampling_period(
         Largest accepted deviation of a step from the median step, relative to the median.
     name : str, default="time"
         Name used in error messages.
+    first_line : int or None, default=None
+        The line of a file that holds the first stamp: errors then name the file's line
+        beside the row.
 
     Returns
     -------
@@ -104,14 +119,15 @@ def infer_sampling_period(
     bad = ~np.isfinite(t)
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"{name} holds {t[row]} at row {row}.")
+        raise ValueError(f"{name} holds {t[row]} at {_row(row, first_line)}.")
     step = np.diff(t)
     not_increasing = step <= 0
     if not_increasing.any():
         row = int(np.flatnonzero(not_increasing)[0]) + 1
         what = "repeats" if step[row - 1] == 0 else f"goes back by {-step[row - 1]:g}"
         raise ValueError(
-            f"{name} stamps must increase strictly: at row {row} the time {t[row]:g} {what} "
+            f"{name} stamps must increase strictly: at {_row(row, first_line)} the time "
+            f"{t[row]:g} {what} "
             f"(previous stamp {t[row - 1]:g}); sort the record or remove duplicates."
         )
     # The median step is the reference, so that one gap is reported as the gap it is instead of
@@ -122,7 +138,8 @@ def infer_sampling_period(
     if uneven.size:
         row = int(uneven[0]) + 1
         raise ValueError(
-            f"{name} stamps are uneven: the step before row {row} is {step[row - 1]:g}, "
+            f"{name} stamps are uneven: the step before {_row(row, first_line)} is "
+            f"{step[row - 1]:g}, "
             f"{100 * deviation[row - 1]:.3g}% off the typical step {typical:g} "
             f"(tolerance {100 * rtol:g}%; {uneven.size} uneven step(s) in total)."
         )
@@ -208,5 +225,7 @@ def validate_record(
         values[column] = _as_float(record, column, name)
         _check_finite(record, column, values[column], name)
     if time_column is not None:
-        infer_sampling_period(values[time_column], rtol=time_rtol, name=f"{name}: {time_column}")
+        first_line = int(record.index[0]) if record.index.name == LINE_INDEX else None
+        infer_sampling_period(values[time_column], rtol=time_rtol, name=f"{name}: {time_column}",
+                              first_line=first_line)
     return pd.DataFrame(values, index=record.index)

@@ -11,13 +11,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+from .._extras import install_hint
 from ..gp.primitives import BUILTIN_PRIMITIVES, Primitive
 from ..gp.program import CONSTANT
 from ._common import resolve_model
 
 __all__ = ["to_latex", "to_sympy"]
 
-_INSTALL = 'pip install "skgp_ehsi[sympy]"'
+_INSTALL = install_hint("sympy")
 
 
 def _import_sympy():

@@ -127,7 +127,7 @@ class Evaluator:
         return out
 
     def _exp(self, a, out):
-        np.minimum(a, _p.EXP_CLIP, out)
+        np.minimum(a, _p.EXP_CLIP, out=out)
         return np.exp(out, out)
 
     def _square(self, a, out):
@@ -141,7 +141,7 @@ class Evaluator:
             for primitive in function_set.primitives:
                 function = primitive.function
                 if isinstance(function, np.ufunc) and function.nin == primitive.arity:
-                    kernel = function  # ufuncs take ``out`` as their last positional argument
+                    kernel = function  # ufuncs take ``out``, as the in-place kernels below do
                 else:
                     kernel = self._fast.get(function)
                 rows.append((primitive.arity, kernel, function))
@@ -187,7 +187,7 @@ class Evaluator:
                     out = self._custom(function, (a, b))
                 else:
                     out = a if ka == _OWNED else b if kb == _OWNED else self.buffer()
-                    kernel(a, b, out)
+                    kernel(a, b, out=out)
                 if ka == _OWNED and out is not a:
                     release(a)
                 if kb == _OWNED and out is not b:
@@ -205,7 +205,7 @@ class Evaluator:
                         release(a)
                 else:
                     out = a if ka == _OWNED else self.buffer()
-                    kernel(a, out)
+                    kernel(a, out=out)
                 stack[-1] = out
                 kinds[-1] = _OWNED
             else:
@@ -340,14 +340,14 @@ class Tape:
         for i, arity, mode, kernel, function, kids, out in steps:
             if arity == 2:
                 if mode == _BY_KERNEL:
-                    values[i] = kernel(values[kids[0]], values[kids[1]], out)
+                    values[i] = kernel(values[kids[0]], values[kids[1]], out=out)
                 elif mode == _ON_FLOATS:
                     values[i] = float(function(values[kids[0]], values[kids[1]]))
                 else:
                     values[i] = self._custom(function, (values[kids[0]], values[kids[1]]))
             elif arity == 1:
                 if mode == _BY_KERNEL:
-                    values[i] = kernel(values[kids[0]], out)
+                    values[i] = kernel(values[kids[0]], out=out)
                 elif mode == _ON_FLOATS:
                     values[i] = float(function(values[kids[0]]))
                 else:

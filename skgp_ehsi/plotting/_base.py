@@ -6,9 +6,11 @@ from typing import Any
 
 import numpy as np
 
+from .._extras import install_hint
+
 __all__ = ["metric_label", "new_axes", "panel_result", "pyplot"]
 
-_INSTALL = 'pip install "skgp_ehsi[plot]"'
+_INSTALL = install_hint("plot")
 
 
 def pyplot():
@@ -34,6 +36,16 @@ def new_axes(ax: Any, n: int = 1, *, figsize: tuple[float, float] | None = None)
     if len(axes) != n:
         raise ValueError(f"ax must hold {n} Axes (one per panel), got {len(axes)}.")
     return axes
+
+
+def with_unit(text: str, unit: str | None) -> str:
+    """``"position [rad]"``, or the bare text when the unit is not known."""
+    return f"{text} [{unit}]" if unit else text
+
+
+def amount(value: float, unit: str | None) -> str:
+    """``"0.012 rad"``, or the bare number when the unit is not known."""
+    return f"{value:.3g} {unit}" if unit else f"{value:.3g}"
 
 
 def metric_label(model: Any) -> str:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -108,6 +108,8 @@ def plot_pareto_front(
     log: bool = True,
     annotate: bool = True,
     title: str | None = "Pareto front: error against complexity",
+    selected_label: str = "selected model",
+    others: Mapping[str, tuple[float, float]] | None = None,
 ):
     """Training error against complexity of the non-dominated programs, the selected one marked.
 
@@ -123,6 +125,11 @@ def plot_pareto_front(
     annotate : bool, default=True
         Write the expression of the selected model beside it (shortened beyond 60 characters).
     title : str or None
+    selected_label : str, default="selected model"
+        Legend entry of the star (the estimator's reported model).
+    others : dict of str to (complexity, error), optional
+        Further models to mark, each with its own marker and legend entry (for instance
+        models chosen after the search, placed by the same training error).
 
     Returns
     -------
@@ -132,9 +139,11 @@ def plot_pareto_front(
     --------
     >>> import pandas as pd
     >>> front = pd.DataFrame({"complexity": [1, 3, 7], "error": [9.0, 2.0, 0.5]})
-    >>> ax = plot_pareto_front(front)
+    >>> ax = plot_pareto_front(front, others={"refitted": (5, 0.8)})
     >>> ax.get_xlabel()
     'complexity (nodes of the evolved tree)'
+    >>> ax.get_legend_handles_labels()[1]
+    ['non-dominated programs', 'refitted (5 nodes)']
     >>> import matplotlib.pyplot as plt; plt.close(ax.figure)
     """
     front = _frame(model_or_front, "pareto_front_").sort_values("complexity")
@@ -145,18 +154,25 @@ def plot_pareto_front(
     selected = _selected_row(model_or_front, front)
     if selected is not None:
         ax.plot(size[selected], error[selected], "*", color="C3", markersize=14,
-                label="selected model", zorder=3)
+                label=selected_label, zorder=3)
         if annotate and "expression" in front.columns:
             # The model's own expression: the front row's may carry scaling terms the
             # reported model dropped.
             text = str(getattr(model_or_front, "expression_", front["expression"].iloc[selected]))
             text = text if len(text) <= 60 else text[:57] + "..."
-            # Above and to the left of the star, on a white box so the front stays legible.
-            ax.annotate(text, (size[selected], error[selected]), xytext=(-12, 28),
-                        textcoords="offset points", ha="right", fontsize=8, color="C3",
+            # Above the star, on a white box so the front stays legible, and towards the
+            # wider side of the plot, so that the box does not run over the axis labels.
+            middle = 0.5 * (size.min() + size.max())
+            right = size[selected] <= middle
+            ax.annotate(text, (size[selected], error[selected]), xytext=(12 if right else -12, 28),
+                        textcoords="offset points", ha="left" if right else "right",
+                        fontsize=8, color="C3", annotation_clip=False,
                         bbox={"boxstyle": "round,pad=0.25", "fc": "white", "ec": "C3",
                               "alpha": 0.9},
                         arrowprops={"arrowstyle": "-", "color": "C3", "lw": 0.8})
+    for k, (name, (complexity, value)) in enumerate((others or {}).items()):
+        ax.plot(complexity, value, "DsP^v"[k % 5], color=f"C{k + 4}", markersize=9,
+                markeredgecolor="black", label=f"{name} ({complexity:g} nodes)", zorder=4)
     if log:
         ax.set_yscale("log")
     ax.margins(x=0.05, y=0.12)  # keep the end markers off the frame

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 
 from ..dynamics.simulate import KStepPrediction, SimulationResult
-from ._base import new_axes, panel_result
+from ._base import amount, new_axes, panel_result, with_unit
 
 __all__ = ["plot_commands", "plot_residuals", "plot_trajectories"]
 
@@ -85,7 +85,7 @@ def plot_trajectories(
     titles: Sequence[str] | str | None = None,
     ax: Any = None,
     quantity: str = "position",
-    unit: str = "rad",
+    unit: str | None = "rad",
 ):
     """Measured against model output over time, for one or more records (the paper's Figs. 9-10).
 
@@ -105,7 +105,8 @@ def plot_trajectories(
     ax : matplotlib Axes or sequence of Axes, optional
         One per panel; default a new figure.
     quantity, unit : str, default="position", "rad"
-        Name and unit of the output, for the axis label and the RMS errors in the legend.
+        Name and unit of the output, for the axis label and the RMS errors in the legend;
+        ``unit=None`` shows no unit (for a record whose unit is not known).
 
     Returns
     -------
@@ -142,14 +143,14 @@ def plot_trajectories(
                       label="measured", zorder=1)
         for k, curve in enumerate(curves):
             rms = _rms(curve)
-            label = curve.label if rms is None else f"{curve.label} (RMS {rms:.3g} {unit})"
+            label = curve.label if rms is None else f"{curve.label} (RMS {amount(rms, unit)})"
             axis.plot(_axis_time(curve), curve.predicted, color=f"C{k}", lw=1.1,
                       ls="--" if k % 2 else "-", label=label, zorder=2)
             if curve.diverged_at is not None:
                 axis.axvline(curve.diverged_at, color=f"C{k}", ls=":", lw=1.0,
                              label=f"{curve.label} diverged")
         axis.set_xlabel("time [s]" if curves[0].time is not None else "sample")
-        axis.set_ylabel(f"{quantity} [{unit}]")
+        axis.set_ylabel(with_unit(quantity, unit))
         if title:
             axis.set_title(title)
         axis.grid(True, alpha=0.3)
@@ -171,7 +172,7 @@ def plot_residuals(
     kind: str = "time",
     ax: Any = None,
     quantity: str = "position",
-    unit: str = "rad",
+    unit: str | None = "rad",
 ):
     """Measured minus model output: over time, as a histogram, or against the prediction.
 
@@ -217,13 +218,13 @@ def plot_residuals(
     (ax,) = new_axes(ax, figsize=(8.0, 3.2))
     rms = float(np.sqrt(np.mean(residual[ok] ** 2))) if ok.any() else np.nan
     mean = float(np.mean(residual[ok])) if ok.any() else np.nan
-    label = f"residual, measured - model [{unit}]"
+    label = with_unit("residual, measured - model", unit)
     if kind == "time":
         ax.plot(_axis_time(curve)[ok], residual[ok], lw=0.8, label="residual")
         ax.axhline(0.0, color="black", lw=0.8)
         for sign in (1, -1):
             ax.axhline(sign * rms, color="C3", ls="--", lw=0.8,
-                       label=f"± RMS ({rms:.3g} {unit})" if sign == 1 else None)
+                       label=f"± RMS ({amount(rms, unit)})" if sign == 1 else None)
         ax.set_xlabel("time [s]" if curve.time is not None else "sample")
         ax.set_ylabel(label)
         ax.legend(loc="best", fontsize=8)
@@ -241,9 +242,10 @@ def plot_residuals(
     else:
         ax.plot(curve.predicted[ok], residual[ok], ".", ms=2.5, alpha=0.6)
         ax.axhline(0.0, color="black", lw=0.8)
-        ax.set_xlabel(f"model {quantity} [{unit}]")
+        ax.set_xlabel(with_unit(f"model {quantity}", unit))
         ax.set_ylabel(label)
-    ax.set_title(f"{quantity.capitalize()} residuals: RMS {rms:.3g} {unit}, mean {mean:.3g} {unit}")
+    ax.set_title(f"{quantity.capitalize()} residuals: RMS {amount(rms, unit)}, "
+                 f"mean {amount(mean, unit)}")
     ax.grid(True, alpha=0.3)
     return ax
 
@@ -274,7 +276,8 @@ def plot_commands(
     time_column: str = "time",
     sampling_period: float | None = None,
     ax: Any = None,
-    unit: str = "V",
+    unit: str | None = "V",
+    label: str | None = None,
 ):
     """The commands of one or more records, one panel each (as in the paper's Fig. 11).
 
@@ -292,7 +295,10 @@ def plot_commands(
         Seconds per sample, for records without time stamps.
     ax : matplotlib Axes or sequence of Axes, optional
         One per record; default a new figure.
-    unit : str, default="V"
+    unit : str or None, default="V"
+        Unit of the command on the axis label; None shows none.
+    label : str, optional
+        Name of the command on the axis label; default ``column``.
 
     Returns
     -------
@@ -320,7 +326,7 @@ def plot_commands(
         stamps, command = _command_series(item, column, time_column, sampling_period)
         axis.plot(stamps if stamps is not None else np.arange(command.size), command, lw=1.0,
                   drawstyle="steps-post")
-        axis.set_ylabel(f"{column} [{unit}]")
+        axis.set_ylabel(with_unit(label or column, unit))
         axis.set_xlabel("time [s]" if stamps is not None else "sample")
         if name:
             axis.set_title(str(name))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from importlib import resources
 
 import numpy as np
@@ -86,7 +87,7 @@ def _rms(error):
 
 @pytest.mark.parametrize("name", NAMES)
 def test_command_matters_beyond_persistence(name):
-    X, y = load_actuator(name, return_X_y=True)
+    X, y = load_actuator(name, return_X_y=True, as_frame=False)
     persistence = _rms(y - X[:, 0])
     with_bias = np.column_stack([X, np.ones(len(y))])
     coef, *_ = np.linalg.lstsq(with_bias, y, rcond=None)
@@ -101,7 +102,7 @@ def test_command_matters_beyond_persistence(name):
 
 
 def test_bunch_fields_and_shapes():
-    data = load_actuator()
+    data = load_actuator(as_frame=False)
     assert isinstance(data, Bunch)
     assert data.data.shape == (2999, 3) and data.target.shape == (2999,)
     assert isinstance(data.data, np.ndarray) and isinstance(data.target, np.ndarray)
@@ -119,7 +120,7 @@ def test_bunch_fields_and_shapes():
 
 @pytest.mark.parametrize("name", NAMES)
 def test_data_and_target_are_aligned(name):
-    data = load_actuator(name)
+    data = load_actuator(name, as_frame=False)
     record = data.record
     np.testing.assert_array_equal(data.data[:, 0], record["position"][:-1])
     np.testing.assert_array_equal(data.data[:, 1], record["speed"][:-1])
@@ -133,13 +134,24 @@ def test_as_frame_and_return_X_y():
     assert isinstance(frame.data, pd.DataFrame) and list(frame.data.columns) == ["x1", "x2", "x3"]
     assert isinstance(frame.target, pd.Series) and frame.target.name == "y"
     assert list(frame.frame.columns) == ["x1", "x2", "x3", "y"]
-    plain = load_actuator("validation_2")
+    plain = load_actuator("validation_2", as_frame=False)
     np.testing.assert_array_equal(frame.data.to_numpy(), plain.data)
-    X, y = load_actuator("validation_2", return_X_y=True)
+    X, y = load_actuator("validation_2", return_X_y=True, as_frame=False)
     assert isinstance(X, np.ndarray) and isinstance(y, np.ndarray)
     np.testing.assert_array_equal(y, plain.target)
-    Xf, yf = load_actuator("validation_2", return_X_y=True, as_frame=True)
+    Xf, yf = load_actuator("validation_2", return_X_y=True)
     assert isinstance(Xf, pd.DataFrame) and isinstance(yf, pd.Series)
+
+
+def test_a_fit_on_the_default_data_names_the_papers_variables():
+    from skgp_ehsi import GPRegressor
+
+    data = load_actuator()
+    model = GPRegressor(population_size=20, generations=2, random_state=0)
+    model.fit(data.data.iloc[:300], data.target.iloc[:300])
+    assert list(model.feature_names_in_) == ["x1", "x2", "x3"]
+    used = set(re.findall(r"\bx\d\b", model.expression_))
+    assert used and used <= {"x1", "x2", "x3"}, model.expression_
 
 
 @pytest.mark.parametrize("bad", ["test", "Train", "validation", "", None, 0])
@@ -156,8 +168,8 @@ def test_bad_flags():
 
 
 def test_loader_returns_fresh_objects():
-    a = load_actuator()
+    a = load_actuator(as_frame=False)
     a.data[0, 0] = 123.0
     a.record.loc[0, "position"] = 123.0
-    b = load_actuator()
+    b = load_actuator(as_frame=False)
     assert b.data[0, 0] != 123.0 and b.record.loc[0, "position"] != 123.0
