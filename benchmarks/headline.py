@@ -9,7 +9,9 @@ states each result as a median and range over seeds, measured here, never one se
   held-out R^2;
 - the main job (``skgp-ehsi`` with its defaults: population 200, 30 generations, 4 runs) over
   ``--seed`` 0-4: the free-run RMS of GP 1 and of ARX on the three records, GP 1's origin
-  and size, and how firmly the held-out tail chose it.
+  and size, and how firmly the held-out tail chose it;
+- the paper's procedure (``skgp-ehsi --paper``: its GP settings, 4 runs, no seeds, linear
+  parts or refit) over ``--seed`` 0-4: the free-run RMS of its GP 1.
 
 Usage::
 
@@ -62,8 +64,13 @@ def quickstart(seeds=QUICKSTART_SEEDS, runs=(1, 4)) -> list[dict]:
     return rows
 
 
-def main_job(seeds=MAIN_JOB_SEEDS, generations: int = 30) -> list[dict]:
-    from skgp_ehsi import GPRegressor
+def main_job(seeds=MAIN_JOB_SEEDS, generations: int | None = None,
+             paper: bool = False) -> list[dict]:
+    """The main job as ``skgp-ehsi`` runs it (``--paper``: the paper's procedure).
+
+    ``generations`` None keeps the command line's (30, or the paper's 300 with ``paper``).
+    """
+    from skgp_ehsi import PAPER_SETTINGS, GPRegressor
     from skgp_ehsi.cli import DEFAULTS
     from skgp_ehsi.datasets import load_actuator, load_actuator_records
     from skgp_ehsi.dynamics import DynamicFeatures
@@ -71,13 +78,21 @@ def main_job(seeds=MAIN_JOB_SEEDS, generations: int = 30) -> list[dict]:
 
     records = load_actuator_records()
     features = DynamicFeatures(speed_time_constant=load_actuator().speed_time_constant)
+    if paper:  # as cli._estimator and cli.main build it for --paper
+        settings = dict(PAPER_SETTINGS)
+        procedure = {"prior_knowledge": False, "refine_max_nfev": 0, "linear_terms": False}
+    else:
+        settings = {"population_size": DEFAULTS["population_size"],
+                    "generations": DEFAULTS["generations"], **MAIN_JOB_SETTINGS}
+        procedure = {}
+    if generations is not None:
+        settings["generations"] = generations
     rows = []
     for seed in seeds:
         started = time.perf_counter()
-        estimator = GPRegressor(population_size=DEFAULTS["population_size"],
-                                generations=generations, n_runs=DEFAULTS["n_runs"],
-                                random_state=seed, n_jobs=-1, **MAIN_JOB_SETTINGS)
-        result = run_experiment(records, estimator, features=features)
+        estimator = GPRegressor(**settings, n_runs=DEFAULTS["n_runs"], random_state=seed,
+                                n_jobs=-1)
+        result = run_experiment(records, estimator, features=features, **procedure)
         seconds = time.perf_counter() - started
         by_name = {report.name: report for report in result.models}
         row = {"seed": seed, "wall_seconds": seconds,
@@ -104,8 +119,8 @@ def _spread(values) -> dict:
             "max": float(values.max())}
 
 
-def summarise(quick: list[dict], job: list[dict]) -> dict:
-    summary = {"quickstart": {}, "main_job": {}}
+def summarise(quick: list[dict], job: list[dict], paper: list[dict]) -> dict:
+    summary = {"quickstart": {}, "main_job": {}, "paper": {}}
     for n_runs in sorted({row["n_runs"] for row in quick}):
         rows = [row for row in quick if row["n_runs"] == n_runs]
         summary["quickstart"][str(n_runs)] = {
@@ -126,6 +141,10 @@ def summarise(quick: list[dict], job: list[dict]) -> dict:
         origins[row["pick_origin"]] = origins.get(row["pick_origin"], 0) + 1
     main["gp1_origins"] = origins
     main["wall_seconds"] = _spread([row["wall_seconds"] for row in job])
+    summary["paper"]["seeds"] = [row["seed"] for row in paper]
+    for record in RECORDS:
+        summary["paper"][f"gp1_{record}_mrad"] = _spread(
+            [row[f"gp1_{record}_mrad"] for row in paper])
     return summary
 
 
@@ -137,6 +156,7 @@ def readme_block(document: dict) -> str:
     """The README's headline paragraph, written from the results file alone."""
     quick = document["summary"]["quickstart"]
     main = document["summary"]["main_job"]
+    paper = document["summary"]["paper"]
     machine = document["machine"]
     versions = document["versions"]
     one, four = quick["1"], quick["4"]
@@ -158,6 +178,9 @@ def readme_block(document: dict) -> str:
         f"validation records for {main['gp1_beats_arx_on_both_validations']} of {n_main} "
         f"seeds. GP 1 came from: {origins}. Wall time {_f(main['wall_seconds'], 0)} s "
         "on 2 cores.",
+        f"- The paper's procedure (`--paper`), `--seed` 0-{n_main - 1}: GP 1's free-run RMS "
+        f"error is {_f(paper['gp1_train_mrad'])}, {_f(paper['gp1_validation_1_mrad'])} and "
+        f"{_f(paper['gp1_validation_2_mrad'])} mrad (inf: the simulation diverged).",
     ])
 
 
@@ -173,6 +196,9 @@ def _markdown(document: dict) -> str:
              md_table(pd.DataFrame(document["main_job"]).drop(columns="gp1_equation")), "",
              "## Main job, GP 1 per seed", ""]
     lines += [f"- seed {row['seed']}: `{row['gp1_equation']}`" for row in document["main_job"]]
+    lines += ["", "## The paper's procedure (`--paper`), per seed", "",
+              md_table(pd.DataFrame(document["paper"]).drop(columns="gp1_equation")), ""]
+    lines += [f"- seed {row['seed']}: `{row['gp1_equation']}`" for row in document["paper"]]
     return "\n".join(lines) + "\n"
 
 
@@ -183,16 +209,18 @@ def main(argv=None) -> dict:
                         help="two seeds each and 3 main-job generations (a smoke run)")
     args = parser.parse_args(argv)
     quick_seeds, job_seeds, generations = (
-        ((0, 1), (0, 1), 3) if args.quick else (QUICKSTART_SEEDS, MAIN_JOB_SEEDS, 30))
+        ((0, 1), (0, 1), 3) if args.quick else (QUICKSTART_SEEDS, MAIN_JOB_SEEDS, None))
     quick = quickstart(quick_seeds)
     job = main_job(job_seeds, generations)
+    paper = main_job(job_seeds, generations, paper=True)
     document = {
         "date": datetime.date.today().isoformat(),
         "machine": f"{platform.machine()}, {_cores()} cores",
         "versions": _versions(),
         "quickstart": quick,
         "main_job": job,
-        "summary": summarise(quick, job),
+        "paper": paper,
+        "summary": summarise(quick, job, paper),
     }
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "headline.json").write_text(json.dumps(document, indent=2) + "\n")

@@ -46,10 +46,11 @@ FEATURE_NAMES = ("x1", "x2", "x3")
 #: command range.
 FUNCTION_SET = ("add", "sub", "mul", "tanh")
 
-#: The main job's GP settings beside its function set. No size limit: the main job was measured
-#: without one (GP 1 beat ARX on both validation records for GP seeds 0-7). With the library's
-#: default ``max_size=50`` it did for 7 of those 8 seeds: on seed 5 a size-limited evolved
-#: program won the held-out tail and lost on ``validation_1`` (15.2 against ARX's 11.2 mrad).
+#: The main job's GP settings beside its function set. No size limit: the main job's figures
+#: (``python -m benchmarks.headline``) are measured without one. When the limit was chosen, on
+#: the development machine of 2026-12-12, the library's default ``max_size=50`` let a
+#: size-limited evolved program win the held-out tail and lose to ARX on a validation record
+#: for one seed more out of 8 than no limit did.
 MAIN_JOB_SETTINGS = {"function_set": FUNCTION_SET, "max_size": None}
 
 #: Origins of the three :func:`prior_knowledge_seeds`, in their order.

@@ -37,7 +37,7 @@ def write_figures(result: ExperimentResult, directory: Path, quantity: str = "po
     X, increment = result.train_data
     # GP 1 and GP 2 were chosen after the search, in free run, with refitted constants: they
     # are placed by the search's own one-step error, to show where they sit beside its front.
-    chosen = {report.name: (report.complexity,
+    chosen = {f"{report.name}, refitted to free run": (report.complexity,
                             metric.loss(increment, report.model.predict(X), np.ones(len(X))))
               for report in result.models if report.name != "ARX"}
     drawings = {

@@ -24,7 +24,7 @@ from ._identifier_data import (
     regressor_names,
     trajectory,
 )
-from ._progress import GenerationPrinter
+from ._progress import progress_reporter
 from ._results import (
     EXPRESSION_PRECISION,
     history_frame,
@@ -392,20 +392,19 @@ random_state, verbose
         data = one_step_data(trajectories, layout)
         seeds = parse_seed_programs(self.seed_programs, names, config.function_set,
                                     config.max_depth, config.max_size)
-        printer = GenerationPrinter(self.n_runs, config.generations) if self.verbose else None
-        common = dict(seeds=seeds, n_jobs=self.n_jobs,
-                      callback_factory=printer.for_run if printer else None)
-        if self.fitness == "one_step":
-            return run_independent(config, data, seed, self.n_runs, **common)
-        horizon = self.horizon if self.fitness == "multiple_shooting" else None
-        simulation = make_simulation_data(
-            trajectories, layout, horizon, divergence_margin=self.divergence_margin,
-            one_step_weight=self.one_step_weight,
-        )
-        return run_with_switch(
-            config, data, simulation, seed, self.n_runs,
-            switch_generation=self.switch_generation, fitness_name=self.fitness, **common,
-        )
+        with progress_reporter(self.verbose, self.n_runs, config.generations) as report:
+            common = dict(seeds=seeds, n_jobs=self.n_jobs, callback_factory=report)
+            if self.fitness == "one_step":
+                return run_independent(config, data, seed, self.n_runs, **common)
+            horizon = self.horizon if self.fitness == "multiple_shooting" else None
+            simulation = make_simulation_data(
+                trajectories, layout, horizon, divergence_margin=self.divergence_margin,
+                one_step_weight=self.one_step_weight,
+            )
+            return run_with_switch(
+                config, data, simulation, seed, self.n_runs,
+                switch_generation=self.switch_generation, fitness_name=self.fitness, **common,
+            )
 
     def _keep(self, states, names) -> None:
         state = states[best_run(states)]

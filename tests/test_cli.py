@@ -1,4 +1,5 @@
 import json
+import re
 
 import numpy as np
 import pandas as pd
@@ -76,14 +77,61 @@ def test_user_csv_with_derived_speed(tmp_path):
     document = json.loads((tmp_path / "out" / "results.json").read_text())
     assert document["records"]["train"]["n_samples"] == 800
     assert document["records"]["validation_1"]["role"] == "validation"
+    # The user's names, and no unit that the files do not give.
+    for model in document["models"]:
+        assert model["equation"].startswith("angle + ("), model["equation"]
+        assert not re.search(r"\bx[123]\b", model["equation"]), model["equation"]
+    assert document["data"]["unit"] is None
+    assert set(pd.read_csv(tmp_path / "out" / "candidates.csv")["equation"].str[:9]) == {
+        "angle + ("}
+
+
+def test_user_figures_show_no_invented_unit(tmp_path, monkeypatch):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from skgp_ehsi import _figures
+
+    labels = []
+    original = _figures.write_figures
+
+    def spy(result, directory, quantity, unit, command_unit):
+        import matplotlib.pyplot as plt
+
+        written = original(result, directory, quantity, unit, command_unit)
+        labels.append((quantity, unit, command_unit))
+        plt.close("all")
+        return written
+
+    monkeypatch.setattr(_figures, "write_figures", spy)
+    records = load_actuator_records()
+    write_user_csv(tmp_path / "train.csv", records["train"].iloc[:600])
+    with_figures = [a for a in SHORT if a != "--no-figures"]
+    user = ["--train", str(tmp_path / "train.csv"), "--position-column", "angle",
+            "--command-column", "u", "--speed-time-constant", "0.02"]
+    assert cli.main([*with_figures, "--output", str(tmp_path / "a"), *user]) == 0
+    assert cli.main([*with_figures, "--output", str(tmp_path / "b"), *user, "--units", "mm"]) == 0
+    assert cli.main([*with_figures, "--output", str(tmp_path / "c")]) == 0
+    assert labels == [("angle", None, None), ("angle", "mm", None), ("position", "rad", "V")]
+
+
+def test_a_file_without_time_stamps_names_the_option(tmp_path, capsys):
+    frame = load_actuator_records()["train"].iloc[:300].drop(columns="time")
+    frame.to_csv(tmp_path / "train.csv", index=False)
+    with pytest.raises(SystemExit):
+        run(tmp_path, "--train", str(tmp_path / "train.csv"), "--time-column", "none")
+    assert "--sampling-period SECONDS" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(
     ("corrupt", "message"),
     [
         (lambda f: f.drop(columns="angle"), "missing column 'angle'"),
-        (lambda f: f.assign(u=f["u"].astype(object).where(f.index != 9, "high")), "'u'"),
-        (lambda f: f.assign(angle=f["angle"].where(f.index != 5, np.nan)), "angle"),
+        # Data row 9 is line 11 of the file (line 1 is the header).
+        (lambda f: f.assign(u=f["u"].astype(object).where(f.index != 9, "high")),
+         "'u' is not numeric: data row 9 (line 11)"),
+        (lambda f: f.assign(angle=f["angle"].where(f.index != 5, np.nan)),
+         "'angle' holds nan at data row 5 (line 7)"),
         (lambda f: f.assign(time=f["time"] * np.where(f.index > 50, 1.3, 1.0)), "time"),
     ],
     ids=["missing column", "non-numeric", "NaN", "uneven sampling"],

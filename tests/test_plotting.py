@@ -223,3 +223,18 @@ def test_a_plot_the_fitted_model_cannot_make_says_why():
         plot_pareto_front(model)
     with pytest.raises(ValueError, match="not fitted yet"):
         plot_pareto_front(GPSystemIdentifier())
+
+
+def test_plot_pareto_front_marks_other_models_and_keeps_the_label_inside():
+    front = pd.DataFrame({"complexity": [3, 5, 9, 15], "error": [9.0, 2.0, 0.9, 0.5],
+                          "expression": ["a", "b", "c", "d"], "selected": [False, True, False,
+                                                                            False]})
+    ax = plot_pareto_front(front, selected_label="the search's own pick",
+                           others={"GP 1": (21, 0.7), "GP 2": (12, 1.1)})
+    assert _labels(ax) == ["non-dominated programs", "the search's own pick", "GP 1 (21 nodes)",
+                           "GP 2 (12 nodes)"]
+    gp1 = ax.get_lines()[2]
+    assert (gp1.get_xdata()[0], gp1.get_ydata()[0]) == (21, 0.7)
+    # The star is on the left half: its label box opens to the right, away from the y-axis.
+    assert ax.texts[0].get_horizontalalignment() == "left"
+    plt.close(ax.figure)

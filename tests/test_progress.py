@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from skgp_ehsi import GPRegressor
+from skgp_ehsi import GPRegressor, GPSystemIdentifier
 from skgp_ehsi._progress import ProgressBar, progress_reporter
 
 
@@ -31,6 +31,20 @@ def test_verbose_2_shows_a_progress_bar(capsys):
     assert final.startswith("GP fit") and "8/8" in final and "gen" in final
     assert re.search(r"run=2/2, best error=\d", final)
     assert "<00:00" in final  # the time left
+
+
+def test_the_identifier_shows_the_same_bar(capsys):
+    # Its GP parameters mean what GPRegressor's do, verbose included; the bar spans both
+    # phases of a simulation-error fit (one step, then multiple shooting).
+    u = np.sin(np.arange(120) / 7.0)
+    y = np.convolve(u, [0.0, 0.4, 0.2])[:120]
+    GPSystemIdentifier(speed=None, population_size=20, generations=4, n_runs=2,
+                       switch_generation=2, horizon=10, random_state=0,
+                       verbose=2).fit(u[:, None], y)
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    final = captured.err.strip().split("\r")[-1]
+    assert final.startswith("GP fit") and "8/8" in final, final
 
 
 def test_bar_positions_follow_runs_and_early_stops():
@@ -77,5 +91,6 @@ def test_verbose_1_is_still_the_table():
 def test_missing_tqdm_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "tqdm", None)
     monkeypatch.setitem(sys.modules, "tqdm.auto", None)
-    with pytest.raises(ImportError, match=re.escape('pip install "skgp_ehsi[progress]"')):
+    hint = 'pip install "skgp_ehsi[progress]" (in a clone of the repository: pip install -e'
+    with pytest.raises(ImportError, match=re.escape(hint)):
         GPRegressor(population_size=20, generations=2, verbose=2).fit(*_data())
