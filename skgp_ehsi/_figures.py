@@ -8,7 +8,10 @@ import numpy as np
 
 from .experiment import ExperimentResult
 
-__all__ = ["write_figures"]
+__all__ = ["FIGURE_NAMES", "write_figures"]
+
+#: The files :func:`write_figures` writes.
+FIGURE_NAMES = ("fitness_history.png", "free_run.png", "commands.png", "pareto_front.png")
 
 
 def write_figures(result: ExperimentResult, directory: Path, quantity: str = "position",

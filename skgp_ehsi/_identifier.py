@@ -341,21 +341,13 @@ random_state, verbose
                 )
         self.sampling_period_ = float(self.sampling_period or records.sampling_period or 1.0)
         layout = self._layout()
-        input_names = (
-            list(self.feature_names_in_) if hasattr(self, "feature_names_in_")
-            else [f"u{i}" for i in range(self.n_features_in_)]
-        )
-        output_names = self._output_names()
+        all_names = self._regressor_names()
         config = build_config(self.get_params(deep=False), layout.n_features)
         seeds = check_random_state(self.random_state).randint(2**31 - 1, size=self.n_outputs_)
         scale = max(float(np.max(np.abs(np.concatenate(records.outputs)))), 1.0)
         self._band = (-_PREDICT_BOUND_FACTOR * scale, _PREDICT_BOUND_FACTOR * scale)
         self.programs_, self.expressions_, self.histories_, self.feature_names_ = [], [], [], []
-        for o in range(self.n_outputs_):
-            names = regressor_names(
-                input_names, output_names[o], layout.n_derivatives, self.output_lags,
-                self.input_lags,
-            )
+        for o, names in enumerate(all_names):
             trajectories = [
                 trajectory(
                     u, y[:, o], None if records.speeds is None else records.speeds[r][:, o],
@@ -370,7 +362,7 @@ random_state, verbose
         return self
 
     def _layout(self) -> SimulationLayout:
-        n_derivatives = 0 if self.speed is None else 1 + bool(self.acceleration)
+        n_derivatives = self._n_derivatives()
         return SimulationLayout(
             n_inputs=self.n_features_in_,
             output_lags=self.output_lags,
@@ -381,6 +373,19 @@ random_state, verbose
             derivative_step=speed_step if n_derivatives else None,
             increment=self.target == "increment",
         )
+
+    def _regressor_names(self) -> list[list[str]]:
+        """Each output's regressor names, as the settings and the fitted inputs define them."""
+        input_names = (
+            list(self.feature_names_in_) if hasattr(self, "feature_names_in_")
+            else [f"u{i}" for i in range(self.n_features_in_)]
+        )
+        return [regressor_names(input_names, output, self._n_derivatives(), self.output_lags,
+                                self.input_lags)
+                for output in self._output_names()]
+
+    def _n_derivatives(self) -> int:
+        return 0 if self.speed is None else 1 + bool(self.acceleration)
 
     def _output_names(self) -> list[str]:
         if self._record_mode:

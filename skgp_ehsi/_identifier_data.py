@@ -70,6 +70,14 @@ def _record_columns(estimator):
         raise ValueError(
             f"speed_columns names {len(speeds)} column(s) for {len(outputs)} output(s)."
         )
+    leaked = [name for name in inputs if name in outputs or name in speeds]
+    if leaked:
+        # A free run would read the measured output through that input: a leak, not a model.
+        raise ValueError(
+            f"inputs {inputs} include the output or speed column(s) {leaked}: the model's "
+            "free run would read the measured output, so its score would be a leak. Remove "
+            "them from inputs (the output's past values are regressors already: output_lags)."
+        )
     return inputs, outputs, speeds
 
 
@@ -85,6 +93,11 @@ def _read_frames(estimator, frames, *, reset: bool, need_outputs: bool) -> Recor
         name = f"record {k}"
         time = estimator.time_column
         if time is not None and time not in frame.columns:
+            if time != "time":  # a column named on purpose, absent: a typo, not "no time"
+                raise ValueError(
+                    f"time_column {time!r} is not a column of {name}; its columns: "
+                    f"{', '.join(map(repr, frame.columns))}."
+                )
             time = None
         required = inputs + (outputs if has_outputs else [])
         optional = speeds if measured else []
@@ -94,6 +107,13 @@ def _read_frames(estimator, frames, *, reset: bool, need_outputs: bool) -> Recor
         )
         if time is not None and len(frame) > 1:
             periods.append(infer_sampling_period(checked[time].to_numpy(), name=f"{name}: time"))
+            fitted = getattr(estimator, "sampling_period_", None)
+            if not reset and fitted and abs(periods[-1] - fitted) > _PERIOD_RTOL * fitted:
+                raise ValueError(
+                    f"{name} is sampled every {periods[-1]:g} s, but the model was fitted at "
+                    f"{fitted:g} s: its lags and derivatives would mean other times. Resample "
+                    "the record first."
+                )
         # The inputs go through sklearn's validation, which keeps n_features_in_ and the names.
         u = validate_data(estimator, checked[inputs], reset=reset and k == 0, dtype=np.float64)
         u_list.append(np.asarray(u))

@@ -15,9 +15,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ._figures import FIGURE_NAMES
 from .experiment import ExperimentResult
 
-__all__ = ["SCHEMA_VERSION", "results_document", "versions", "write_results"]
+__all__ = ["SCHEMA_VERSION", "result_file_names", "results_document", "versions",
+           "write_results", "write_search_results"]
 
 SCHEMA_VERSION = 1
 
@@ -105,6 +107,42 @@ def results_document(result: ExperimentResult, run_info: dict[str, Any]) -> dict
     }
 
 
+def _search_tables(estimator) -> dict[str, tuple[pd.DataFrame, bool]]:
+    """The GP search's own tables: file name to (frame, write the index)."""
+    return {"history.csv": (estimator.history_, True), "runs.csv": (estimator.runs_, True),
+            "pareto_front.csv": (estimator.pareto_front_.drop(columns="program"), False)}
+
+
+def result_file_names(records) -> list[str]:
+    """Every file :func:`write_results` may write for these record names."""
+    return ["results.json", "metrics.csv", "history.csv", "runs.csv", "pareto_front.csv",
+            "candidates.csv", *(f"free_run_{record}.csv" for record in records), *FIGURE_NAMES]
+
+
+def write_search_results(estimator, directory: Path, run_info: dict[str, Any]) -> list[Path]:
+    """What a search interrupted before its models were chosen has: its runs and history.
+
+    ``results.json`` then has ``"models": []`` and says in ``interrupted_stage`` what stopped.
+    """
+    directory.mkdir(parents=True, exist_ok=True)
+    document = {
+        "schema_version": SCHEMA_VERSION,
+        **run_info,
+        "versions": versions(),
+        "settings": _jsonable(estimator.get_params(deep=False)),
+        "models": [],
+        "runs": _jsonable(estimator.runs_.reset_index().to_dict(orient="records")),
+        "stop_reason": estimator.stop_reason_,
+    }
+    path = directory / "results.json"
+    path.write_text(json.dumps(document, indent=2) + "\n")
+    written = [path]
+    for name, (frame, index) in _search_tables(estimator).items():
+        frame.to_csv(directory / name, index=index)
+        written.append(directory / name)
+    return written
+
+
 def _trajectories(result: ExperimentResult, record: str) -> pd.DataFrame:
     frame = result.records[record]
     table = pd.DataFrame({"time": frame["time"].to_numpy(), "command": frame["command"],
@@ -139,9 +177,8 @@ def write_results(
     path.write_text(json.dumps(results_document(result, run_info), indent=2) + "\n")
     written.append(path)
     save_csv(result.metrics_frame(), "metrics.csv")
-    save_csv(result.estimator.history_, "history.csv", index=True)
-    save_csv(result.estimator.runs_, "runs.csv", index=True)
-    save_csv(result.estimator.pareto_front_.drop(columns="program"), "pareto_front.csv")
+    for name, (frame, index) in _search_tables(result.estimator).items():
+        save_csv(frame, name, index=index)
     save_csv(result.candidates, "candidates.csv")
     for record in result.records:
         save_csv(_trajectories(result, record), f"free_run_{record}.csv")

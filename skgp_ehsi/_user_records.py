@@ -9,6 +9,7 @@ stamps, too few rows) raises ``ValueError`` naming the file, the column and the 
 
 from __future__ import annotations
 
+import csv
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,10 +39,17 @@ def _read_csv(path: Path) -> pd.DataFrame:
     if not path.is_file():
         raise ValueError(f"{path}: no such file.")
     try:
+        with open(path, newline="", encoding="utf-8") as stream:
+            header = next(csv.reader(stream), [])
         frame = pd.read_csv(path)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError,
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, csv.Error,
             OSError) as error:
         raise ValueError(f"{path}: not a readable CSV file ({error}).") from error
+    # pandas would rename a repeated name ("position.1") and the first would be used silently.
+    repeated = sorted({name for name in header if header.count(name) > 1})
+    if repeated:
+        raise ValueError(f"{path}: the column name(s) {', '.join(map(repr, repeated))} appear "
+                         "more than once in the header; each column needs its own name.")
     # Line 1 is the header: errors name the line a user finds in an editor.
     frame.index = pd.RangeIndex(2, len(frame) + 2, name=LINE_INDEX)
     return frame
@@ -79,6 +87,9 @@ def _standard_record(frame: pd.DataFrame, columns: ColumnMap, name: str) -> pd.D
         period = columns.sampling_period
         time = np.arange(len(checked)) * period
     position = checked[columns.position].to_numpy()
+    if np.ptp(position) == 0:
+        raise ValueError(f"{name}: column {columns.position!r} is constant "
+                         f"({position[0]:g} throughout); there is no response to identify.")
     if has_speed:
         speed = checked[columns.speed].to_numpy()
     else:

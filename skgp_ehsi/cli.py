@@ -9,6 +9,7 @@ free-run RMS errors on the training and both validation records, and writes the 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 import warnings
@@ -19,11 +20,14 @@ import pandas as pd
 
 from ._extras import install_hint
 from ._gp_params import PAPER_SETTINGS
+from ._output_folder import OutputFolder
+from ._outputs import result_file_names, write_results, write_search_results
 from ._regressor import FitInterruptedWarning, GPRegressor
 from ._user_records import ColumnMap, read_user_records, split_record
 from .dynamics import DynamicFeatures
 from .experiment import (
     MAIN_JOB_SETTINGS,
+    ExperimentInterrupted,
     ExperimentResult,
     compare_table,
     run_experiment,
@@ -161,20 +165,46 @@ def _print_summary(result: ExperimentResult, stream, quantity: str, unit: str | 
     print(f"\n{stability_sentence(result.stability)}", file=stream)
 
 
+def _check_options(args: argparse.Namespace) -> None:
+    for name in ("sampling_period", "speed_time_constant"):
+        value = getattr(args, name)
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise ValueError(f"--{name.replace('_', '-')} must be a positive number of "
+                             f"seconds, got {value}.")
+    if args.train is not None:
+        names = {"--command-column": args.command_column,
+                 "--position-column": args.position_column, "--speed-column": args.speed_column}
+        if len(set(names.values())) < len(names):
+            raise ValueError("the command, position and speed columns must differ, got "
+                             + ", ".join(f"{k} {v!r}" for k, v in names.items()) + ".")
+        if args.time_column in names.values():
+            raise ValueError(f"--time-column {args.time_column!r} is also a signal column.")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the experiment; return the exit status (0 ok, 2 bad input, 130 interrupted)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     out = sys.stdout
     started = time.perf_counter()
+    folder = OutputFolder(args.output)
     try:
+        _check_options(args)
         records, features, source = _load(args)
         estimator = _estimator(args)
+        # Before the fit: a target the results cannot go into fails now, not after minutes.
+        folder.check(result_file_names(records))
     except ValueError as error:
         parser.exit(2, f"skgp-ehsi: error: {error}\n")
     print(f"skgp-ehsi: {len(records)} records ({', '.join(records)}), training on "
           f"{next(iter(records))}; {estimator.n_runs} GP run(s) of {estimator.generations} "
           f"generations x {estimator.population_size} programs.", file=out, flush=True)
+    run_info = {
+        "tool": "skgp-ehsi",
+        "command": ["skgp-ehsi", *(argv if argv is not None else sys.argv[1:])],
+        "seed": args.seed,
+        "data": source,
+    }
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", FitInterruptedWarning)
         # --paper runs the paper's procedure: its GP, and none of our seeds, linear parts or
@@ -188,29 +218,24 @@ def main(argv: Sequence[str] | None = None) -> int:
                 records, estimator, features=features, n_models=args.models,
                 on_candidates=lambda n: print(
                     f"skgp-ehsi: {stage.format(n)} on the held-out end of the training "
-                    "record...", file=out, flush=True),
+                    "record... (Ctrl-C stops here and writes the search's own results)",
+                    file=out, flush=True),
                 variable_names=source["variable_names"],
                 **procedure,
             )
         except ValueError as error:
             parser.exit(2, f"skgp-ehsi: error: {error}\n")
+        except ExperimentInterrupted as interruption:
+            return _write_interrupted_search(interruption, folder, run_info, started)
         except KeyboardInterrupt:
             print("skgp-ehsi: interrupted before the first generation was complete; there is "
                   "nothing to write.", file=sys.stderr)
             return 130
     interrupted = any(issubclass(w.category, FitInterruptedWarning) for w in caught)
     if interrupted:
-        print("skgp-ehsi: interrupted; writing the results of the best models found so far.",
-              file=out, flush=True)
+        print("skgp-ehsi: the search was interrupted; writing the results of the best models "
+              "found so far.", file=out, flush=True)
     _print_summary(result, out, source["quantity"], source["unit"])
-    run_info = {
-        "tool": "skgp-ehsi",
-        "command": ["skgp-ehsi", *(argv if argv is not None else sys.argv[1:])],
-        "seed": args.seed,
-        "data": source,
-        "interrupted": interrupted,
-        "elapsed_seconds": round(time.perf_counter() - started, 3),
-    }
     figures = not args.no_figures
     if figures:
         try:
@@ -219,14 +244,56 @@ def main(argv: Sequence[str] | None = None) -> int:
             figures = False
             print("skgp-ehsi: matplotlib is not installed, so no figures; "
                   f"{install_hint('plot')} gets them.", file=out)
-    from ._outputs import write_results
-
-    written = write_results(result, args.output, run_info, figures=figures,
-                            quantity=source["quantity"], unit=source["unit"],
-                            command_unit=source["command_unit"])
+    run_info |= {"interrupted": interrupted,
+                 "elapsed_seconds": round(time.perf_counter() - started, 3)}
+    written, status = _publish(folder, lambda staged: write_results(
+        result, staged, run_info, figures=figures, quantity=source["quantity"],
+        unit=source["unit"], command_unit=source["command_unit"]))
+    if status:
+        return status
     print(f"\nskgp-ehsi: wrote {len(written)} files to {args.output}/ in "
           f"{time.perf_counter() - started:.0f} s.", file=out)
     return 130 if interrupted else 0
+
+
+def _publish(folder: OutputFolder, write) -> tuple[list, int]:
+    """``write(staged)`` into a staging folder, then move it into place.
+
+    Returns the paths written and 0, or no paths and the exit status (130 for Ctrl-C, 2 when a
+    file could not be written); the target is then left as it was.
+    """
+    staged = folder.stage()
+    try:
+        written = write(staged)
+    except KeyboardInterrupt:
+        folder.discard(staged)
+        print(f"skgp-ehsi: interrupted while writing the results; {folder.path} is as it was.",
+              file=sys.stderr)
+        return [], 130
+    except OSError as error:
+        folder.discard(staged)
+        print(f"skgp-ehsi: error: could not write the results ({error}); {folder.path} is as "
+              "it was.", file=sys.stderr)
+        return [], 2
+    except BaseException:
+        folder.discard(staged)
+        raise
+    folder.publish(staged)
+    return [folder.path / path.name for path in written], 0
+
+
+def _write_interrupted_search(interruption: ExperimentInterrupted, folder: OutputFolder,
+                              run_info: dict, started: float) -> int:
+    run_info |= {"interrupted": True, "interrupted_stage": interruption.stage,
+                 "elapsed_seconds": round(time.perf_counter() - started, 3)}
+    written, status = _publish(folder, lambda staged: write_search_results(
+        interruption.estimator, staged, run_info))
+    if not status:
+        print(f"skgp-ehsi: interrupted while {interruption.stage}; the GP search had finished, "
+              f"so its runs, history and Pareto front are in {folder.path}/ "
+              f"({', '.join(path.name for path in written)}); no model was chosen.",
+              file=sys.stderr)
+    return status or 130
 
 
 if __name__ == "__main__":  # pragma: no cover

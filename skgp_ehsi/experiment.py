@@ -45,7 +45,7 @@ from ._candidates import (
     with_linear_terms,
 )
 from ._refine import refine_program
-from ._regressor import FitInterruptedWarning, GPRegressor
+from ._regressor import GPRegressor
 from ._results import EXPRESSION_PRECISION, expression_names
 from .dynamics import (
     DynamicFeatures,
@@ -64,6 +64,7 @@ from .gp.program import Program
 __all__ = [
     "FUNCTION_SET",
     "MAIN_JOB_SETTINGS",
+    "ExperimentInterrupted",
     "ExperimentResult",
     "ModelReport",
     "ProgramModel",
@@ -73,6 +74,23 @@ __all__ = [
     "stability_sentence",
 ]
 
+
+
+class ExperimentInterrupted(KeyboardInterrupt):
+    """Ctrl-C after the GP search had finished: the stage it stopped and the fitted search.
+
+    Attributes
+    ----------
+    stage : str
+        What was interrupted, in words ("refitting the candidates ...").
+    estimator : GPRegressor
+        The fitted GP search (its runs, history and Pareto front are complete).
+    """
+
+    def __init__(self, stage: str, estimator: GPRegressor):
+        super().__init__(stage)
+        self.stage = stage
+        self.estimator = estimator
 
 
 class ProgramModel:
@@ -241,6 +259,37 @@ def _arx_equation(model: LinearRegression, names: Sequence[str]) -> str:
     return f"{names[0]} + ({model.intercept_:.6g} + {terms})".replace("+ -", "- ")
 
 
+def _chosen_reports(scored, order, n_models, refine_max_nfev, whole, X_train, increment_train,
+                    names, records, data, features) -> list[ModelReport]:
+    """GP 1, GP 2, ... in ``order`` (distinct models only), then the ARX baseline."""
+    models: list[ModelReport] = []
+    chosen_outputs: list[np.ndarray] = []
+    for i in order:
+        if len(models) == n_models:
+            break
+        # Structure and starting constants were chosen on the held-out tail; the final
+        # constants use the whole record, as any model is refitted after its selection.
+        program = scored[i][2]
+        if refine_max_nfev:
+            program = refine_program(program, whole, refine_max_nfev)
+        model = ProgramModel(program)
+        output = model.predict(X_train)
+        # Two forms of one function (x + x and 2 * x, or a structure and the same structure
+        # with one redundant factor, refitted to almost the same solution) are one model, not
+        # the two best.
+        if any(_same_model(output, seen, increment_train) for seen in chosen_outputs):
+            continue
+        chosen_outputs.append(output)
+        equation = _next_position_equation(program, names)
+        models.append(
+            _report(f"GP {len(models) + 1}", equation, program.size, model, records, data,
+                    features)
+        )
+    arx = LinearRegression().fit(X_train, increment_train)
+    models.append(_report("ARX", _arx_equation(arx, names), 4, arx, records, data, features))
+    return models
+
+
 def run_experiment(
     records: Mapping[str, pd.DataFrame],
     estimator: GPRegressor | None = None,
@@ -321,6 +370,13 @@ def run_experiment(
     -------
     result : ExperimentResult
 
+    Raises
+    ------
+    ExperimentInterrupted
+        On Ctrl-C after the GP search (a Ctrl-C during the search ends it early with the best
+        programs found, as :class:`GPRegressor` does): it says which stage stopped and holds
+        the fitted search.
+
     Examples
     --------
     >>> from skgp_ehsi import GPRegressor
@@ -400,17 +456,15 @@ def run_experiment(
     estimation = refinement_problem(rows[:split], features, dt)
     whole = refinement_problem(rows, features, dt)
     # Each fit is independent and deterministic, so the result does not depend on n_jobs.
+    # Ctrl-C from here on stops at once: the search is complete, the choice is not.
     try:
         fits = Parallel(n_jobs=estimator.n_jobs)(
             delayed(refine_candidate)(program, estimation, whole, split, refine_max_nfev)
             for program in candidates
         )
     except KeyboardInterrupt:
-        # Ctrl-C keeps its promise here too: report the candidates as GP left them.
-        warnings.warn("Output-error refinement interrupted; the candidates are reported with "
-                      "their one-step constants.", FitInterruptedWarning, stacklevel=2)
-        fits = [refine_candidate(program, estimation, whole, split, 0) for program in candidates]
-        refine_max_nfev = 0
+        raise ExperimentInterrupted("refitting the candidates to their free-run error",
+                                    estimator) from None
     scored = [(score, program.size, program) for score, program in fits]
     order = select_order([(score, size) for score, size, _ in scored])
     stability = choice_stability([(score, size) for score, size, _ in scored], origins,
@@ -426,31 +480,11 @@ def run_experiment(
         ]
     )
 
-    models: list[ModelReport] = []
-    chosen_outputs: list[np.ndarray] = []
-    for i in order:
-        if len(models) == n_models:
-            break
-        # Structure and starting constants were chosen on the held-out tail; the final
-        # constants use the whole record, as any model is refitted after its selection.
-        program = scored[i][2]
-        if refine_max_nfev:
-            program = refine_program(program, whole, refine_max_nfev)
-        model = ProgramModel(program)
-        output = model.predict(X_train)
-        # Two forms of one function (x + x and 2 * x, or a structure and the same structure
-        # with one redundant factor, refitted to almost the same solution) are one model, not
-        # the two best.
-        if any(_same_model(output, seen, increment_train) for seen in chosen_outputs):
-            continue
-        chosen_outputs.append(output)
-        equation = _next_position_equation(program, names)
-        models.append(
-            _report(f"GP {len(models) + 1}", equation, program.size, model, records, data,
-                    features)
-        )
-    arx = LinearRegression().fit(X_train, increment_train)
-    models.append(_report("ARX", _arx_equation(arx, names), 4, arx, records, data, features))
+    try:
+        models = _chosen_reports(scored, order, n_models, refine_max_nfev, whole, X_train,
+                                 increment_train, names, records, data, features)
+    except KeyboardInterrupt:
+        raise ExperimentInterrupted("refitting and scoring the chosen models", estimator) from None
     return ExperimentResult(
         models=models,
         estimator=estimator,

@@ -20,8 +20,8 @@ populations that ``warm_start`` continues from; a loaded model predicts and scor
 
 from __future__ import annotations
 
-import hashlib
 import json
+import math
 import os
 import platform
 from numbers import Integral, Real
@@ -29,39 +29,33 @@ from typing import Any
 
 import numpy as np
 
+from ._gp_params import build_config
 from ._identifier import GPSystemIdentifier
+from ._model_file import (
+    FORMAT_NAME,
+    FORMAT_VERSION,
+    MAX_DIMENSION,
+    ModelFileError,
+    bounded_program,
+    checksum,
+    feature_names_in,
+    finite,
+    read_bounded,
+    read_document,
+    require,
+    write_atomically,
+)
 from ._regressor import GPRegressor
-from ._results import EXPRESSION_PRECISION, scaled_program
+from ._results import EXPRESSION_PRECISION, expression_names, scaled_program
 from .gp.fitness import Fitness
-from .gp.parse import ExpressionSyntaxError, parse
-from .gp.primitives import BUILTIN_PRIMITIVES, FunctionSet, Primitive
+from .gp.primitives import BUILTIN_PRIMITIVES, Primitive
 from .gp.program import CONSTANT, Program
 
 __all__ = ["FORMAT_VERSION", "ModelFileError", "from_json", "load_model", "save_model", "to_json"]
 
-FORMAT_NAME = "skgp_ehsi.model"
-#: Version of the file layout; files of a newer layout are refused rather than misread.
-FORMAT_VERSION = 1
 # Parameters whose default is a tuple: JSON has only lists, so they are turned back on load.
 _TUPLE_PARAMETERS = ("function_set", "init_depth", "const_range")
 _ESTIMATORS = {"GPRegressor": GPRegressor, "GPSystemIdentifier": GPSystemIdentifier}
-
-
-class ModelFileError(ValueError):
-    """A model file that is not complete, not of this format, or altered since it was written."""
-
-
-def _canonical(payload: dict) -> bytes:
-    # Sorted keys, no spaces, repr floats: the same content always gives the same bytes.
-    return json.dumps(
-        payload, sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False
-    ).encode("utf-8")
-
-
-def _checksum(payload: dict) -> str:
-    return hashlib.sha256(_canonical(payload)).hexdigest()
-
-
 def _builtin_names(functions, what: str) -> list[str]:
     names = []
     for item in functions:
@@ -209,58 +203,25 @@ def to_json(estimator: GPRegressor | GPSystemIdentifier) -> str:
     document = {
         "format": FORMAT_NAME,
         "format_version": FORMAT_VERSION,
-        "sha256": _checksum(payload),
+        "sha256": checksum(payload),
         "payload": payload,
     }
     return json.dumps(document, indent=1, sort_keys=True, ensure_ascii=False, allow_nan=False)
 
 
-def _require(mapping: Any, key: str, kind, where: str):
-    if not isinstance(mapping, dict) or key not in mapping:
-        raise ModelFileError(f"The model file lacks {where}{key!r}.")
-    value = mapping[key]
-    if not isinstance(value, kind) or (kind is not bool and isinstance(value, bool)):
-        raise ModelFileError(f"{where}{key!r} in the model file has the wrong type.")
-    return value
-
-
-def _read_document(text: str) -> dict:
-    if not isinstance(text, str):
-        raise TypeError(f"Model text must be a str, got {type(text).__name__}.")
+def _checked_settings(kind: str, settings: dict, n_features: int):
+    """The estimator of ``settings``, refused as a fit would refuse them."""
+    for name in _TUPLE_PARAMETERS:
+        if isinstance(settings.get(name), list):
+            settings[name] = tuple(settings[name])
     try:
-        document = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ModelFileError(
-            f"The model file is not complete JSON (truncated or corrupted?): {exc}."
-        ) from None
-    if not isinstance(document, dict) or document.get("format") != FORMAT_NAME:
-        raise ModelFileError(f"Not a skgp_ehsi model file (no format {FORMAT_NAME!r}).")
-    version = _require(document, "format_version", int, "")
-    if version > FORMAT_VERSION:
-        raise ModelFileError(
-            f"The model file has format version {version}; this skgp_ehsi reads versions up to "
-            f"{FORMAT_VERSION}. Upgrade skgp_ehsi to load it."
-        )
-    payload = _require(document, "payload", dict, "")
-    expected = _require(document, "sha256", str, "")
-    try:
-        actual = _checksum(payload)
-    except ValueError as exc:  # e.g. NaN or Infinity smuggled into the payload
-        raise ModelFileError(f"The model file's content is not canonical JSON: {exc}.") from None
-    if actual != expected:
-        raise ModelFileError(
-            "The model file's checksum does not match its content: it was modified or "
-            f"corrupted after it was written (sha256 {actual[:12]}..., file says "
-            f"{expected[:12]}...)."
-        )
-    return payload
-
-
-def _program(text: str, names: list[str], functions: list[str]) -> Program:
-    try:
-        return parse(text, names, FunctionSet.from_names(functions))
-    except (ExpressionSyntaxError, ValueError) as exc:
-        raise ModelFileError(f"The model file's expression cannot be read: {exc}") from None
+        estimator = _ESTIMATORS[kind](**settings)
+        # The estimator's own parameter table, as fit checks it.
+        estimator._validate_params()
+        build_config(estimator.get_params(deep=False), max(n_features, 1))
+    except (ValueError, TypeError) as exc:
+        raise ModelFileError(f"The model file's settings are refused: {exc}") from None
+    return estimator
 
 
 def from_json(text: str) -> GPRegressor | GPSystemIdentifier:
@@ -288,44 +249,63 @@ def from_json(text: str) -> GPRegressor | GPSystemIdentifier:
     --------
     See :func:`to_json`.
     """
-    payload = _read_document(text)
+    try:
+        return _from_payload(read_document(text))
+    except ModelFileError:
+        raise
+    except TypeError:
+        if not isinstance(text, str):
+            raise
+        raise ModelFileError("The model file holds a value of the wrong type.") from None
+    except (ValueError, KeyError, IndexError, AttributeError, OverflowError,
+            RecursionError, MemoryError) as exc:
+        # Whatever the checks above did not foresee: never a low-level error from a file.
+        raise ModelFileError(
+            f"The model file cannot be read ({type(exc).__name__}: {exc})."
+        ) from None
+
+
+def _from_payload(payload: dict) -> GPRegressor | GPSystemIdentifier:
     kind = payload.get("estimator")
-    if kind not in _ESTIMATORS:
+    if not isinstance(kind, str) or kind not in _ESTIMATORS:
         raise ModelFileError(f"Unknown estimator {kind!r} in the model file.")
-    settings = dict(_require(payload, "settings", dict, ""))
-    model = _require(payload, "model", dict, "")
+    settings = dict(require(payload, "settings", dict, ""))
+    model = require(payload, "model", dict, "")
     unknown = sorted(set(settings) - set(_ESTIMATORS[kind]().get_params()))
     if unknown:
         raise ModelFileError(f"The model file has unknown settings {unknown}.")
-    for name in _TUPLE_PARAMETERS:
-        if isinstance(settings.get(name), list):
-            settings[name] = tuple(settings[name])
-    estimator = _ESTIMATORS[kind](**settings)
+    n_features = require(model, "n_features_in", int, "model ")
+    if not 1 <= n_features <= MAX_DIMENSION:
+        raise ModelFileError(f"The model file's n_features_in {n_features} is out of range.")
+    estimator = _checked_settings(kind, settings, n_features)
+    settings = estimator.get_params(deep=False)
     if kind == "GPSystemIdentifier":
-        return _load_identifier(estimator, model)
+        return _load_identifier(estimator, model, settings, n_features)
 
-    names = _require(model, "expression_names", list, "model ")
-    program = _program(
-        _require(model, "expression", str, "model "), names,
-        _require(model, "function_set", list, "model "),
+    names = require(model, "expression_names", list, "model ")
+    program = bounded_program(
+        require(model, "expression", str, "model "), names,
+        require(model, "function_set", list, "model "), settings,
     )
-    raw = _program(
-        _require(model, "unscaled_expression", str, "model "), names,
-        _require(model, "unscaled_function_set", list, "model "),
+    raw = bounded_program(
+        require(model, "unscaled_expression", str, "model "), names,
+        require(model, "unscaled_function_set", list, "model "), settings,
     )
-    intercept = _require(model, "intercept", float, "model ")
-    slope = _require(model, "slope", float, "model ")
-    constants = _require(model, "constants", list, "model ")
+    intercept = finite(require(model, "intercept", float, "model "), "intercept")
+    slope = finite(require(model, "slope", float, "model "), "slope")
+    constants = require(model, "constants", list, "model ")
     found = program.constants[program.codes == CONSTANT]
     # Belt and braces beyond the checksum: the text, the constants and the scaling must agree.
     if found.tolist() != constants or scaled_program(raw, intercept, slope) != program:
         raise ModelFileError(
             "The model file's expression disagrees with its constants or linear scaling."
         )
-    n_features = _require(model, "n_features_in", int, "model ")
-    feature_names = _feature_names_in(model, n_features)
-    if len(names) != n_features:
-        raise ModelFileError("The model file's feature names do not match n_features_in.")
+    feature_names = feature_names_in(model, n_features)
+    expected = expression_names(None if feature_names is None else list(feature_names),
+                                n_features)
+    if names != expected:
+        raise ModelFileError("The model file's expression names do not match its feature "
+                             f"names: {names[:5]} against {expected[:5]}.")
 
     estimator.program_ = program
     estimator.expression_ = program.to_infix(names, EXPRESSION_PRECISION)
@@ -337,56 +317,69 @@ def from_json(text: str) -> GPRegressor | GPSystemIdentifier:
 
 def _set_run_attributes(estimator, model: dict, n_features: int, feature_names) -> None:
     """The fitted attributes both estimators share: the run's record and the input names."""
-    estimator.best_error_ = _require(model, "best_error", float, "model ")
-    estimator.n_generations_ = _require(model, "n_generations", int, "model ")
-    estimator.stop_reason_ = _require(model, "stop_reason", str, "model ")
+    estimator.best_error_ = require(model, "best_error", float, "model ")
+    estimator.n_generations_ = require(model, "n_generations", int, "model ")
+    estimator.stop_reason_ = require(model, "stop_reason", str, "model ")
     estimator.n_features_in_ = n_features
     if feature_names is not None:
         estimator.feature_names_in_ = feature_names
 
 
-def _feature_names_in(model: dict, n_features: int):
-    feature_names = model.get("feature_names_in")
-    if feature_names is not None and (
-        not isinstance(feature_names, list) or len(feature_names) != n_features
-    ):
-        raise ModelFileError("The model file's feature names do not match n_features_in.")
-    return None if feature_names is None else np.asarray(feature_names, dtype=object)
-
-
-def _load_identifier(estimator: GPSystemIdentifier, model: dict) -> GPSystemIdentifier:
-    expressions = _require(model, "expressions", list, "model ")
-    function_sets = _require(model, "function_sets", list, "model ")
-    regressor_names = _require(model, "regressor_names", list, "model ")
-    n_outputs = _require(model, "n_outputs", int, "model ")
-    if not n_outputs >= 1 or not (
+def _load_identifier(estimator: GPSystemIdentifier, model: dict, settings: dict,
+                     n_features: int) -> GPSystemIdentifier:
+    expressions = require(model, "expressions", list, "model ")
+    function_sets = require(model, "function_sets", list, "model ")
+    regressor_names = require(model, "regressor_names", list, "model ")
+    n_outputs = require(model, "n_outputs", int, "model ")
+    if not 1 <= n_outputs <= MAX_DIMENSION or not (
         len(expressions) == len(function_sets) == len(regressor_names) == n_outputs
     ):
         raise ModelFileError("The model file's programs do not match n_outputs.")
-    band = _require(model, "band", list, "model ")
-    if len(band) != 2 or not all(isinstance(v, float) for v in band) or band[0] >= band[1]:
+    band = require(model, "band", list, "model ")
+    if (len(band) != 2 or not all(isinstance(v, float) and math.isfinite(v) for v in band)
+            or band[0] >= band[1]):
         raise ModelFileError("The model file's divergence band is not two increasing floats.")
     programs = [
-        _program(text, names, functions)
+        bounded_program(text, names, functions, settings)
         for text, names, functions in zip(expressions, regressor_names, function_sets,
                                           strict=True)
     ]
-    n_features = _require(model, "n_features_in", int, "model ")
-    feature_names = _feature_names_in(model, n_features)
+    feature_names = feature_names_in(model, n_features)
+    max_lag = require(model, "max_lag", int, "model ")
+    if max_lag != max(settings["output_lags"], settings["input_lags"]):
+        raise ModelFileError(
+            f"The model file's max_lag {max_lag} contradicts its settings output_lags="
+            f"{settings['output_lags']} and input_lags={settings['input_lags']}."
+        )
+    sampling_period = require(model, "sampling_period", float, "model ")
+    if not (math.isfinite(sampling_period) and sampling_period > 0):
+        raise ModelFileError(f"The model file's sampling_period {sampling_period} is not a "
+                             "positive number.")
     estimator.programs_ = programs
     estimator.feature_names_ = [list(names) for names in regressor_names]
+    estimator.n_outputs_ = n_outputs
+    estimator.max_lag_ = max_lag
+    estimator.sampling_period_ = sampling_period
+    estimator._band = (band[0], band[1])
+    estimator._record_mode = require(model, "record_mode", bool, "model ")
+    estimator._one_dimensional = require(model, "one_dimensional", bool, "model ")
+    if estimator._one_dimensional and n_outputs != 1:
+        raise ModelFileError("The model file says one-dimensional output with "
+                             f"{n_outputs} outputs.")
+    _set_run_attributes(estimator, model, n_features, feature_names)
+    # The layout the settings define must be the programs' own: lags, derivatives (the speed
+    # setting), inputs and outputs all show in the regressor names.
+    expected = estimator._regressor_names()
+    if estimator.feature_names_ != expected:
+        raise ModelFileError(
+            "The model file's regressor names contradict its settings (speed, lags, inputs "
+            f"or outputs): {estimator.feature_names_[0][:6]} against {expected[0][:6]}."
+        )
     estimator.expressions_ = [
         program.to_infix(names, EXPRESSION_PRECISION)
         for program, names in zip(programs, estimator.feature_names_, strict=True)
     ]
     estimator.program_, estimator.expression_ = programs[0], estimator.expressions_[0]
-    estimator.n_outputs_ = n_outputs
-    estimator.max_lag_ = _require(model, "max_lag", int, "model ")
-    estimator.sampling_period_ = _require(model, "sampling_period", float, "model ")
-    estimator._band = (band[0], band[1])
-    estimator._record_mode = _require(model, "record_mode", bool, "model ")
-    estimator._one_dimensional = _require(model, "one_dimensional", bool, "model ")
-    _set_run_attributes(estimator, model, n_features, feature_names)
     return estimator
 
 
@@ -418,16 +411,7 @@ def save_model(estimator: GPRegressor | GPSystemIdentifier, path: str | os.PathL
     >>> loaded.expression_ == model.expression_
     True
     """
-    text = to_json(estimator)
-    path = os.fspath(path)
-    temporary = f"{path}.tmp-{os.getpid()}"
-    try:
-        with open(temporary, "w", encoding="utf-8") as stream:
-            stream.write(text)
-        os.replace(temporary, path)
-    finally:
-        if os.path.exists(temporary):
-            os.remove(temporary)
+    write_atomically(os.fspath(path), to_json(estimator))
 
 
 def load_model(path: str | os.PathLike) -> GPRegressor | GPSystemIdentifier:
@@ -446,6 +430,4 @@ def load_model(path: str | os.PathLike) -> GPRegressor | GPSystemIdentifier:
     --------
     See :func:`save_model`.
     """
-    with open(os.fspath(path), encoding="utf-8") as stream:
-        text = stream.read()
-    return from_json(text)
+    return from_json(read_bounded(os.fspath(path)))

@@ -1,5 +1,6 @@
 import json
 import re
+import time
 
 import numpy as np
 import pandas as pd
@@ -187,3 +188,107 @@ def test_interrupt_before_any_generation_exits_130_without_a_traceback(tmp_path,
     assert status == 130
     assert "nothing to write" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+# -- hostile input: everything that can be checked fails before the fit, and nothing is half
+#    written ---------------------------------------------------------------------------------
+
+
+def _fails_before_the_fit(tmp_path, capsys, *args, output=None):
+    started = time.perf_counter()
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main([*SHORT, "--output", str(output or tmp_path / "out"), *args])
+    captured = capsys.readouterr()
+    assert exit_info.value.code == 2
+    assert "GP run(s)" not in captured.out, "the fit started"
+    assert time.perf_counter() - started < 5
+    return captured.err
+
+
+def test_an_output_that_is_a_file_is_refused_before_the_fit(tmp_path, capsys):
+    target = tmp_path / "results"
+    target.write_text("not a folder")
+    error = _fails_before_the_fit(tmp_path, capsys, output=target)
+    assert f"--output {target} is a file, not a folder" in error
+    assert target.read_text() == "not a folder"
+
+
+def test_a_result_name_taken_by_a_folder_is_refused_before_the_fit(tmp_path, capsys):
+    (tmp_path / "out" / "metrics.csv").mkdir(parents=True)
+    error = _fails_before_the_fit(tmp_path, capsys)
+    assert "holds 'metrics.csv', which is not a file" in error
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["metrics.csv"]
+
+
+@pytest.mark.parametrize("value", ["nan", "0", "-0.01", "inf"])
+def test_a_bad_sampling_period_names_the_option(tmp_path, capsys, value):
+    error = _fails_before_the_fit(tmp_path, capsys, "--sampling-period", value)
+    assert "--sampling-period must be a positive number of seconds" in error
+
+
+def test_the_same_column_for_two_signals_is_refused(tmp_path, capsys):
+    write_user_csv(tmp_path / "train.csv", load_actuator_records()["train"].iloc[:300])
+    error = _fails_before_the_fit(tmp_path, capsys, "--train", str(tmp_path / "train.csv"),
+                                  "--position-column", "u", "--command-column", "u")
+    assert "columns must differ" in error
+
+
+def test_duplicate_column_names_in_a_csv_are_refused(tmp_path, capsys):
+    path = tmp_path / "train.csv"
+    frame = load_actuator_records()["train"].iloc[:300]
+    frame.to_csv(path, index=False)
+    path.write_text(path.read_text().replace("speed", "position", 1))
+    error = _fails_before_the_fit(tmp_path, capsys, "--train", str(path))
+    assert f"{path}: the column name(s) 'position' appear more than once" in error
+
+
+def test_a_constant_output_is_refused_before_the_fit(tmp_path, capsys):
+    frame = load_actuator_records()["train"].iloc[:300].assign(position=0.25)
+    frame.drop(columns="speed").to_csv(tmp_path / "flat.csv", index=False)
+    error = _fails_before_the_fit(tmp_path, capsys, "--train", str(tmp_path / "flat.csv"))
+    assert "flat.csv: column 'position' is constant (0.25 throughout)" in error
+
+
+def test_ctrl_c_while_refitting_writes_the_search_and_stops_at_once(tmp_path, monkeypatch,
+                                                                    capsys):
+    from skgp_ehsi import experiment
+
+    def interrupt(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(experiment, "refine_candidate", interrupt)
+    assert run(tmp_path) == 130
+    error = capsys.readouterr().err
+    assert "interrupted while refitting the candidates to their free-run error" in error
+    assert "first generation" not in error
+    out = tmp_path / "out"
+    assert sorted(p.name for p in out.iterdir()) == ["history.csv", "pareto_front.csv",
+                                                     "results.json", "runs.csv"]
+    document = json.loads((out / "results.json").read_text())
+    assert document["models"] == [] and document["interrupted"] is True
+    assert document["interrupted_stage"].startswith("refitting")
+
+
+@pytest.mark.parametrize("problem", [KeyboardInterrupt, OSError("disk full")],
+                         ids=["ctrl-c", "disk full"])
+def test_a_write_that_fails_leaves_the_old_results_untouched(tmp_path, monkeypatch, capsys,
+                                                             problem):
+    from skgp_ehsi import _outputs
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "results.json").write_text("old")
+    original = _outputs.write_results
+
+    def failing(result, directory, *args, **kwargs):
+        (directory / "metrics.csv").write_text("half")
+        raise problem
+
+    monkeypatch.setattr(cli, "write_results", failing)
+    status = run(tmp_path)
+    assert status == (130 if problem is KeyboardInterrupt else 2)
+    assert "is as it was" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["results.json"]
+    assert (out / "results.json").read_text() == "old"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out.")]
+    assert original is _outputs.write_results

@@ -333,3 +333,19 @@ def test_c_export_errors():
         to_c(make_pipeline(StandardScaler(), GPRegressor()))
     with pytest.raises(ValueError, match="feature_names has 1"):
         to_c(parse("x0 + x1"), feature_names=["a"])
+
+
+def test_hostile_names_compile_and_print(tmp_path):
+    # "a/*b" opened a comment inside the C file's comment (an error under -Werror=comment);
+    # "1st", cleaned to "_1st", was a LaTeX subscript of nothing.
+    rng = np.random.default_rng(0)
+    X = pd.DataFrame(rng.normal(size=(50, 2)), columns=["a/*b*/", "1st"])
+    model = GPRegressor(population_size=20, generations=2, random_state=0)
+    model.fit(X, 2 * X["a/*b*/"] + X["1st"])
+    assert "_1st" in model.expression_
+    (tmp_path / "model.c").write_text(to_c(model))
+    completed = subprocess.run(
+        ["cc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-c", str(tmp_path / "model.c"),
+         "-o", str(tmp_path / "model.o")], capture_output=True, text=True, check=False)
+    assert completed.returncode == 0, completed.stderr
+    assert r"\mathit{\_1st}" in to_latex(model)

@@ -1,5 +1,6 @@
 """GPSystemIdentifier: sklearn compatibility, records, MISO, several outputs, free run."""
 
+import re
 import warnings
 
 import numpy as np
@@ -237,3 +238,31 @@ def test_the_reported_model_has_no_pole_on_the_training_regressors(first_order_p
     lows, highs = np.array([y.min(), u.min()]), np.array([y.max(), u.max()])
     assert model.feature_names_[0] == ["y", "u0"]
     assert is_bounded(model.program_, lows, highs), model.expression_
+
+
+# -- inputs that would leak the output, records that contradict the model ----------------------
+
+
+@pytest.mark.parametrize("inputs", [["command", "position"], ["speed"]])
+def test_the_output_or_its_speed_among_the_inputs_is_refused(inputs):
+    record = load_actuator_records()["train"].iloc[:200]
+    with pytest.raises(ValueError, match=r"include the output or speed column\(s\)"):
+        GPSystemIdentifier(inputs=inputs, **SMALL).fit(record)
+
+
+def test_a_misspelt_time_column_is_refused():
+    record = load_actuator_records()["train"].iloc[:200]
+    with pytest.raises(ValueError, match="time_column 'tme' is not a column of record 0"):
+        GPSystemIdentifier(time_column="tme", **SMALL).fit(record)
+
+
+def test_predict_refuses_a_record_sampled_at_another_rate():
+    records = load_actuator_records()
+    model = GPSystemIdentifier(speed_time_constant=0.02, **SMALL).fit(records["train"].iloc[:300])
+    slower = records["validation_1"].iloc[:300].assign(
+        time=lambda frame: frame["time"] * 2)
+    with pytest.raises(ValueError, match=re.escape("sampled every 0.02 s, but the model was "
+                                                   "fitted at 0.01 s")):
+        model.predict(slower)
+    with pytest.raises(ValueError, match=re.escape("sampled every 0.02 s")):
+        model.score(slower)

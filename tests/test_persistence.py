@@ -1,5 +1,6 @@
 """JSON model files: exact round trips, no code execution, and clear errors on bad files."""
 
+import contextlib
 import json
 import re
 
@@ -19,7 +20,8 @@ from skgp_ehsi import (
     save_model,
     to_json,
 )
-from skgp_ehsi.persistence import FORMAT_VERSION, _checksum
+from skgp_ehsi._model_file import checksum as _checksum
+from skgp_ehsi.persistence import FORMAT_VERSION
 
 
 def _data(seed=0):
@@ -266,3 +268,250 @@ def test_other_estimators_are_refused_with_their_name():
     model = LinearRegression().fit([[0.0], [1.0]], [0.0, 1.0])
     with pytest.raises(TypeError, match="got LinearRegression"):
         to_json(model)
+
+
+# -- model files are held to the limits of a fit ------------------------------------------------
+
+
+def _big_program(n_terms):
+    return " + ".join(["x0"] * n_terms)
+
+
+def test_a_program_beyond_the_files_own_max_size_is_refused(frame_model):
+    def edit(payload):
+        payload["settings"]["max_size"] = 50
+        text = " + ".join(["speed"] * 200)  # 399 nodes
+        payload["model"].update(expression=text, unscaled_expression=text, constants=[],
+                                intercept=0.0, slope=1.0)
+
+    with pytest.raises(ModelFileError, match="399 nodes, more than its max_size"):
+        from_json(_resigned(to_json(frame_model[0]), edit))
+
+
+def test_a_huge_program_is_refused_quickly_whatever_its_settings(frame_model):
+    def edit(payload):
+        payload["settings"]["max_size"] = None
+        text = " + ".join(["speed"] * 100_000)
+        payload["model"].update(expression=text, unscaled_expression=text, constants=[])
+
+    with pytest.raises(ModelFileError, match="longer than 10000 nodes could be"):
+        from_json(_resigned(to_json(frame_model[0]), edit))
+
+
+def test_a_program_deeper_than_the_files_max_depth_is_refused(frame_model):
+    def edit(payload):
+        text = "speed"
+        for _ in range(12):
+            text = f"tanh({text})"
+        payload["settings"].update(max_depth=8, init_depth=[3, 6], max_size=None)
+        payload["model"].update(expression=text, unscaled_expression=text, constants=[],
+                                intercept=0.0, slope=1.0)
+
+    with pytest.raises(ModelFileError, match="13 levels deep, beyond its max_depth"):
+        from_json(_resigned(to_json(frame_model[0]), edit))
+
+
+@pytest.mark.parametrize(("setting", "value", "message"), [
+    ("population_size", 0, "population_size"),
+    ("generations", "many", "generations"),
+    ("init_depth", [9, 3], "init_depth"),
+    ("metric", "likelihood", "metric"),
+])
+def test_settings_a_fit_would_refuse_are_refused(frame_model, setting, value, message):
+    text = _resigned(to_json(frame_model[0]),
+                     lambda payload: payload["settings"].update({setting: value}))
+    with pytest.raises(ModelFileError, match=f"settings are refused: .*{message}"):
+        from_json(text)
+
+
+def test_names_that_contradict_the_feature_names_are_refused(frame_model):
+    text = _resigned(to_json(frame_model[0]), lambda payload: payload["model"].update(
+        feature_names_in=["a", "b", "c"]))
+    with pytest.raises(ModelFileError, match="expression names do not match"):
+        from_json(text)
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda m: m.update(max_lag=1), "max_lag 1 contradicts"),
+    (lambda m: m.update(max_lag=10**12), "max_lag 1000000000000 contradicts"),
+    (lambda m: m.update(max_lag=10**6), "max_lag 1000000 contradicts"),
+    (lambda m: m.update(sampling_period=-0.01), "sampling_period -0.01 is not a positive"),
+    (lambda m: m.update(n_outputs=2, expressions=m["expressions"] * 2,
+                        function_sets=m["function_sets"] * 2, one_dimensional=False,
+                        regressor_names=m["regressor_names"] * 2), "regressor names contradict"),
+    (lambda m: m.update(feature_names_in=["volts"]), "regressor names contradict"),
+    (lambda m: m.update(n_features_in=10**9), "n_features_in 1000000000 is out of range"),
+], ids=["max_lag 1", "max_lag 1e12", "max_lag 1e6", "negative period", "outputs", "names",
+        "inputs"])
+def test_identifier_files_that_contradict_themselves_are_refused(identifier_model, edit,
+                                                                 message):
+    model, _ = identifier_model
+    text = _resigned(to_json(model), lambda payload: edit(payload["model"]))
+    with pytest.raises(ModelFileError, match=message):
+        from_json(text)
+
+
+# (speed="measured" against "derived" is not among them: both give the programs the same
+# regressors, so a re-signed file with the other one is self-consistent; predict then reads the
+# record's speed column and names it when it is missing.)
+@pytest.mark.parametrize(("setting", "value"), [
+    ("speed", None), ("output_lags", 2), ("input_lags", 1), ("outputs", "angle"),
+])
+def test_identifier_settings_that_contradict_the_programs_are_refused(identifier_model,
+                                                                      setting, value):
+    model, _ = identifier_model
+    text = _resigned(to_json(model), lambda payload: payload["settings"].update({setting: value}))
+    with pytest.raises(ModelFileError, match="contradict"):
+        from_json(text)
+
+
+# -- reading is bounded and never lets a low-level error through --------------------------------
+
+
+def test_a_deeply_nested_document_is_refused(frame_model):
+    # json.loads itself would raise RecursionError on this.
+    text = to_json(frame_model[0])[:-1] + ', "x": ' + "[" * 100_000 + "]" * 100_000 + "}"
+    with pytest.raises(ModelFileError, match="nests deeper than 16 levels"):
+        from_json(text)
+
+
+def test_a_file_that_is_not_utf8_is_refused(tmp_path):
+    path = tmp_path / "model.json"
+    path.write_bytes(b'{"format": "skgp_ehsi.model", "x": "\xff\xfe"}')
+    with pytest.raises(ModelFileError, match="not UTF-8 text"):
+        load_model(path)
+
+
+@pytest.mark.parametrize("where", ["device", "link to a device", "folder", "missing"])
+def test_a_path_that_is_not_a_regular_file_is_refused(tmp_path, where):
+    import os
+
+    path = {"device": "/dev/zero", "folder": str(tmp_path), "missing": str(tmp_path / "no"),
+            "link to a device": str(tmp_path / "link.json")}[where]
+    if where == "link to a device":
+        os.symlink("/dev/zero", path)
+    with pytest.raises(ModelFileError, match=r"not a regular file|cannot read"):
+        load_model(path)
+
+
+def test_a_file_beyond_the_size_bound_is_refused_unread(tmp_path, monkeypatch):
+    from skgp_ehsi import _model_file
+
+    monkeypatch.setattr(_model_file, "MAX_FILE_BYTES", 100)
+    path = tmp_path / "model.json"
+    path.write_text("{" + " " * 200 + "}")
+    with pytest.raises(ModelFileError, match="more than a model file holds"):
+        load_model(path)
+
+
+@pytest.mark.parametrize("version", [0, -3])
+def test_format_versions_below_one_are_refused(frame_model, version):
+    document = json.loads(to_json(frame_model[0]))
+    document["format_version"] = version
+    with pytest.raises(ModelFileError, match="versions start at 1"):
+        from_json(json.dumps(document))
+
+
+@pytest.mark.parametrize(("path", "value"), [
+    (("model", "expression_names"), [1, 2, 3]),
+    (("model", "feature_names_in"), [1, 2, 3]),
+    (("model", "constants"), "none"),
+    (("settings", "function_set"), [1, 2]),
+    (("model", "intercept"), "1.0"),
+])
+def test_wrong_types_are_a_model_file_error(frame_model, path, value):
+    text = _resigned(to_json(frame_model[0]),
+                     lambda payload: payload[path[0]].update({path[1]: value}))
+    with pytest.raises(ModelFileError):
+        from_json(text)
+
+
+# -- saves are safe -------------------------------------------------------------------------------
+
+
+def test_a_save_keeps_the_targets_permissions(frame_model, tmp_path):
+    import os
+
+    path = tmp_path / "model.json"
+    path.write_text("old")
+    os.chmod(path, 0o600)
+    save_model(frame_model[0], path)
+    assert oct(os.stat(path).st_mode & 0o777) == oct(0o600)
+    assert load_model(path).expression_ == frame_model[0].expression_
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["model.json"]
+
+
+def test_a_link_planted_at_the_old_temporary_name_is_not_followed(frame_model, tmp_path):
+    import os
+
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me")
+    path = tmp_path / "model.json"
+    os.symlink(victim, f"{path}.tmp-{os.getpid()}")
+    save_model(frame_model[0], path)
+    assert victim.read_text() == "keep me"
+    assert load_model(path).expression_ == frame_model[0].expression_
+
+
+# -- fuzz: mutated, re-signed files give a model or a ModelFileError, never anything else --------
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_JSON = st.recursive(
+    st.none() | st.booleans() | st.integers(-10**15, 10**15)
+    | st.floats(allow_nan=False, allow_infinity=False) | st.text(max_size=30),
+    lambda children: st.lists(children, max_size=5)
+    | st.dictionaries(st.text(max_size=10), children, max_size=5),
+    max_leaves=20,
+)
+
+
+def _paths(value, prefix=()):
+    """Every (container path) in a JSON value, leaves included."""
+    yield prefix
+    if isinstance(value, dict):
+        for key, item in value.items():
+            yield from _paths(item, (*prefix, key))
+    elif isinstance(value, list):
+        for index, item in enumerate(value):
+            yield from _paths(item, (*prefix, index))
+
+
+def _set(document, path, value):
+    for key in path[:-1]:
+        document = document[key]
+    document[path[-1]] = value
+
+
+@pytest.fixture(scope="module")
+def valid_files(frame_model, identifier_model):
+    return [to_json(frame_model[0]), to_json(identifier_model[0])]
+
+
+@settings(max_examples=150, deadline=2000, suppress_health_check=[HealthCheck.too_slow,
+          HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_fuzzed_files_load_or_raise_model_file_error(valid_files, data):
+    import tracemalloc
+
+    text = data.draw(st.sampled_from(valid_files))
+    document = json.loads(text)
+    payload = document["payload"]
+    paths = [p for p in _paths(payload) if p]
+    for _ in range(data.draw(st.integers(1, 3))):
+        path = data.draw(st.sampled_from(paths))
+        with contextlib.suppress(KeyError, IndexError, TypeError):
+            _set(payload, path, data.draw(_JSON))  # unless an earlier mutation removed it
+    # Through JSON once, as a file would be (a key set by a list index becomes text).
+    payload = document["payload"] = json.loads(json.dumps(payload))
+    document["sha256"] = _checksum(payload)
+    tracemalloc.start()
+    try:
+        from_json(json.dumps(document))
+    except ModelFileError:
+        pass
+    finally:
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+    assert peak < 64 * 2**20, peak

@@ -89,7 +89,9 @@ def _comment(lines: Sequence[str]) -> list[str]:
     for line in lines:
         wrapped = textwrap.wrap(line, 92, subsequent_indent="     ", break_on_hyphens=False,
                                 break_long_words=False)
-        out += [f" * {part}".rstrip().replace("*/", "* /") for part in wrapped or [""]]
+        # A name may hold "*/" (it would end the comment) or "/*" (-Wcomment): split both.
+        out += [f" * {part}".rstrip().replace("*/", "* /").replace("/*", "/ *")
+                for part in wrapped or [""]]
     return [*out, " */"]
 
 

@@ -177,10 +177,14 @@ def to_latex(
     """
     sp = _import_sympy()
     expression = to_sympy(model, simplify, feature_names=feature_names, protected=protected)
-    return _float_printer(sp, precision).doprint(expression)
+    # A cleaned name may start with "_" ("1st" becomes "_1st"), which LaTeX reads as a
+    # subscript of nothing: such names are written as the text they are.
+    literal = {symbol: r"\mathit{" + symbol.name.replace("_", r"\_") + "}"
+               for symbol in expression.free_symbols if symbol.name.startswith("_")}
+    return _float_printer(sp, precision, literal).doprint(expression)
 
 
-def _float_printer(sp, precision: int | None):
+def _float_printer(sp, precision: int | None, symbol_names: dict | None = None):
     from sympy.printing.latex import LatexPrinter
 
     class _Printer(LatexPrinter):
@@ -192,4 +196,4 @@ def _float_printer(sp, precision: int | None):
                 return mantissa
             return rf"{mantissa} \cdot 10^{{{int(exponent)}}}"
 
-    return _Printer()
+    return _Printer({"symbol_names": symbol_names or {}})
