@@ -292,3 +292,33 @@ def test_a_write_that_fails_leaves_the_old_results_untouched(tmp_path, monkeypat
     assert (out / "results.json").read_text() == "old"
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out.")]
     assert original is _outputs.write_results
+
+
+@pytest.mark.parametrize("signal_name", ["SIGINT", "SIGTERM"])
+def test_a_real_signal_during_the_search_stops_cleanly(tmp_path, signal_name):
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "out"
+    # A short record keeps the refit after the interrupt short.
+    load_actuator_records()["train"].iloc[:500].to_csv(tmp_path / "train.csv", index=False)
+    process = subprocess.Popen(
+        [sys.executable, "-m", "skgp_ehsi", "--population", "200", "--generations", "500",
+         "--runs", "1", "--n-jobs", "1", "--no-figures", "--output", str(out),
+         "--train", str(tmp_path / "train.csv"), "--speed-time-constant", "0.02"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # The per-generation table: once a generation is printed, the search is under way.
+    for line in process.stdout:
+        if re.match(r"\s*0\s+[2-9]\s", line):  # run 0, generation 2 done
+            break
+    process.send_signal(getattr(signal, signal_name))
+    try:
+        stdout, stderr = process.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        raise
+    assert process.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    document = json.loads((out / "results.json").read_text())
+    assert document["interrupted"] is True and document["models"]
