@@ -314,7 +314,7 @@ def test_a_real_signal_during_the_search_stops_cleanly(tmp_path, signal_name):
             break
     process.send_signal(getattr(signal, signal_name))
     try:
-        stdout, stderr = process.communicate(timeout=120)
+        _, stderr = process.communicate(timeout=120)
     except subprocess.TimeoutExpired:
         process.kill()
         raise
