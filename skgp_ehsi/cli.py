@@ -204,7 +204,13 @@ def _terminate_as_interrupt():
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the experiment; return the exit status (0 ok, 2 bad input, 130 interrupted)."""
     with _terminate_as_interrupt():
-        return _main(argv)
+        try:
+            return _main(argv)
+        except KeyboardInterrupt:
+            # A stage without its own handling (reading the files, printing the summary):
+            # nothing had been written yet.
+            print("skgp-ehsi: interrupted; nothing was written.", file=sys.stderr)
+            return 130
 
 
 def _main(argv: Sequence[str] | None) -> int:

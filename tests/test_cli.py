@@ -100,6 +100,7 @@ def test_user_figures_show_no_invented_unit(tmp_path, monkeypatch):
         import matplotlib.pyplot as plt
 
         written = original(result, directory, quantity, unit, command_unit)
+        assert tuple(path.name for path in written) == _figures.FIGURE_NAMES
         labels.append((quantity, unit, command_unit))
         plt.close("all")
         return written
@@ -322,3 +323,16 @@ def test_a_real_signal_during_the_search_stops_cleanly(tmp_path, signal_name):
     assert "Traceback" not in stderr
     document = json.loads((out / "results.json").read_text())
     assert document["interrupted"] is True and document["models"]
+
+
+def test_ctrl_c_while_reading_the_files_exits_130_without_a_traceback(tmp_path, monkeypatch,
+                                                                      capsys):
+    def interrupt(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "read_user_records", interrupt)
+    write_user_csv(tmp_path / "train.csv", load_actuator_records()["train"].iloc[:300])
+    assert run(tmp_path, "--train", str(tmp_path / "train.csv"), "--position-column", "angle",
+               "--command-column", "u") == 130
+    assert "interrupted; nothing was written" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
