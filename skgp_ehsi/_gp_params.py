@@ -9,6 +9,7 @@ Checks that tie several parameters together, which the table cannot express, are
 from __future__ import annotations
 
 from numbers import Integral, Real
+from typing import Any, NamedTuple
 
 import numpy as np
 from sklearn.utils._param_validation import Interval, StrOptions
@@ -19,81 +20,75 @@ from .gp.init import BINARY_TOP_LEVELS
 from .gp.parse import ExpressionSyntaxError, parse
 from .gp.primitives import DEFAULT_FUNCTION_SET, FunctionSet
 
-__all__ = ["GP_DEFAULTS", "GP_PARAMETER_CONSTRAINTS", "PAPER_SETTINGS", "build_config"]
+__all__ = [
+    "GP_PARAMETERS",
+    "GP_PARAMETER_CONSTRAINTS",
+    "IDENTIFIER_DEFAULTS",
+    "IDENTIFIER_EXCLUDED",
+    "PAPER_SETTINGS",
+    "GPParameter",
+    "build_config",
+]
 
 _probability = [Interval(Real, 0, 1, closed="both")]
 
-GP_PARAMETER_CONSTRAINTS: dict = {
-    "population_size": [Interval(Integral, 2, None, closed="left")],
-    "generations": [Interval(Integral, 1, None, closed="left")],
-    "n_runs": [Interval(Integral, 1, None, closed="left")],
-    "function_set": [list, tuple],
-    "metric": [StrOptions(set(BUILTIN_METRICS)), Fitness],
-    "parsimony_coefficient": [Interval(Real, 0, None, closed="left")],
-    "init_depth": [tuple, list],
-    "max_depth": [Interval(Integral, 1, None, closed="left")],
-    "max_size": [Interval(Integral, 1, None, closed="left"), None],
-    "singularity_check": ["boolean"],
-    "const_range": [tuple, list, None],
-    "require_all_features": ["boolean"],
-    "seed_programs": [list, tuple, None],
-    "elitism": [Interval(Real, 0, 1, closed="left")],
-    "selection": [StrOptions({"roulette", "tournament"})],
-    "tournament_size": [Interval(Integral, 1, None, closed="left")],
-    "p_crossover": _probability,
-    "p_subtree_mutation": _probability,
-    "p_hoist_mutation": _probability,
-    "p_point_mutation": _probability,
-    "p_point_replace": _probability,
-    "linear_scaling": ["boolean"],
-    "const_optimization_share": _probability,
-    "const_optimization_max_nfev": [Interval(Integral, 1, None, closed="left")],
-    "fitness_threshold": [Interval(Real, None, None, closed="neither"), None],
-    "n_iter_no_change": [Interval(Integral, 1, None, closed="left"), None],
-    "tol": [Interval(Real, 0, None, closed="left")],
-    "model_selection": [StrOptions({"accuracy", "best"})],
+
+class GPParameter(NamedTuple):
+    """One GP parameter: its default (``GPRegressor``'s) and its scikit-learn constraints."""
+
+    default: Any
+    constraints: list
+
+
+#: The one table of the GP parameters both estimators share: name, default, constraints.
+#: ``GPRegressor``'s signature and docstring, and ``GPSystemIdentifier``'s shared part, are
+#: checked against it (tests/test_gp_params.py).
+GP_PARAMETERS: dict[str, GPParameter] = {
+    "population_size": GPParameter(500, [Interval(Integral, 2, None, closed="left")]),
+    "generations": GPParameter(50, [Interval(Integral, 1, None, closed="left")]),
+    "n_runs": GPParameter(1, [Interval(Integral, 1, None, closed="left")]),
+    "function_set": GPParameter(DEFAULT_FUNCTION_SET, [list, tuple]),
+    "metric": GPParameter("sse", [StrOptions(set(BUILTIN_METRICS)), Fitness]),
+    "parsimony_coefficient": GPParameter(0.0, [Interval(Real, 0, None, closed="left")]),
+    "init_depth": GPParameter((3, 6), [tuple, list]),
+    "max_depth": GPParameter(20, [Interval(Integral, 1, None, closed="left")]),
+    "max_size": GPParameter(50, [Interval(Integral, 1, None, closed="left"), None]),
+    "singularity_check": GPParameter(True, ["boolean"]),
+    "const_range": GPParameter((-1.0, 1.0), [tuple, list, None]),
+    "require_all_features": GPParameter(True, ["boolean"]),
+    "seed_programs": GPParameter(None, [list, tuple, None]),
+    "elitism": GPParameter(0.2, [Interval(Real, 0, 1, closed="left")]),
+    "selection": GPParameter("roulette", [StrOptions({"roulette", "tournament"})]),
+    "tournament_size": GPParameter(7, [Interval(Integral, 1, None, closed="left")]),
+    "p_crossover": GPParameter(0.9, _probability),
+    "p_subtree_mutation": GPParameter(0.02, _probability),
+    "p_hoist_mutation": GPParameter(0.0, _probability),
+    "p_point_mutation": GPParameter(0.0, _probability),
+    "p_point_replace": GPParameter(0.05, _probability),
+    "linear_scaling": GPParameter(True, ["boolean"]),
+    "const_optimization_share": GPParameter(0.1, _probability),
+    "const_optimization_max_nfev": GPParameter(10, [Interval(Integral, 1, None,
+                                                             closed="left")]),
+    "fitness_threshold": GPParameter(None, [Interval(Real, None, None, closed="neither"),
+                                            None]),
+    "n_iter_no_change": GPParameter(None, [Interval(Integral, 1, None, closed="left"), None]),
+    "tol": GPParameter(0.0, [Interval(Real, 0, None, closed="left")]),
+    "model_selection": GPParameter("best", [StrOptions({"accuracy", "best"})]),
     # joblib's meaning: 1, 2, ... workers, or -1, -2, ... for all cores but |n| - 1; 0 is none.
-    "n_jobs": [Interval(Integral, None, -1, closed="right"),
-               Interval(Integral, 1, None, closed="left"), None],
-    "random_state": ["random_state"],
-    "verbose": ["verbose"],
-    "warm_start": ["boolean"],
+    "n_jobs": GPParameter(None, [Interval(Integral, None, -1, closed="right"),
+                                 Interval(Integral, 1, None, closed="left"), None]),
+    "random_state": GPParameter(None, ["random_state"]),
+    "verbose": GPParameter(0, ["verbose"]),
+    "warm_start": GPParameter(False, ["boolean"]),
 }
 
-GP_DEFAULTS: dict = {
-    "population_size": 500,
-    "generations": 50,
-    "n_runs": 1,
-    "function_set": DEFAULT_FUNCTION_SET,
-    "metric": "sse",
-    "parsimony_coefficient": 0.0,
-    "init_depth": (3, 6),
-    "max_depth": 20,
-    "max_size": 50,
-    "singularity_check": True,
-    "const_range": (-1.0, 1.0),
-    "require_all_features": True,
-    "seed_programs": None,
-    "elitism": 0.2,
-    "selection": "roulette",
-    "tournament_size": 7,
-    "p_crossover": 0.9,
-    "p_subtree_mutation": 0.02,
-    "p_hoist_mutation": 0.0,
-    "p_point_mutation": 0.0,
-    "p_point_replace": 0.05,
-    "linear_scaling": True,
-    "const_optimization_share": 0.1,
-    "const_optimization_max_nfev": 10,
-    "fitness_threshold": None,
-    "n_iter_no_change": None,
-    "tol": 0.0,
-    "model_selection": "best",
-    "n_jobs": None,
-    "random_state": None,
-    "verbose": 0,
-    "warm_start": False,
-}
+GP_PARAMETER_CONSTRAINTS: dict = {name: p.constraints for name, p in GP_PARAMETERS.items()}
+
+#: ``GPSystemIdentifier``'s departures from the table: its free-run results were measured
+#: with these defaults (the regressor's were chosen on static benchmark problems), and it has
+#: no ``warm_start`` (continuing a fit across its one-step/simulation switch is not defined).
+IDENTIFIER_DEFAULTS: dict = {"max_size": None, "model_selection": "accuracy"}
+IDENTIFIER_EXCLUDED: frozenset = frozenset({"warm_start"})
 
 #: Bamshad, Jegal & Yang (2015): population 50, 300 generations, initial trees of 3 to 10
 #: levels, a 20-level limit, 20 % elitism, roulette wheel, crossover 0.9, mutation 0.02, tanh in

@@ -14,7 +14,12 @@ from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
-from ._gp_params import GP_PARAMETER_CONSTRAINTS, build_config, parse_seed_programs
+from ._gp_params import (
+    GP_PARAMETER_CONSTRAINTS,
+    IDENTIFIER_EXCLUDED,
+    build_config,
+    parse_seed_programs,
+)
 from ._identifier_data import (
     check_initial_output,
     free_run,
@@ -42,8 +47,8 @@ from .gp.simulation import SimulationLayout, make_simulation_data, one_step_data
 
 __all__ = ["GPSystemIdentifier"]
 
-# warm_start is left out: continuing a fit across the one-step/simulation switch is not defined.
-_GP_CONSTRAINTS = {k: v for k, v in GP_PARAMETER_CONSTRAINTS.items() if k != "warm_start"}
+_GP_CONSTRAINTS = {k: v for k, v in GP_PARAMETER_CONSTRAINTS.items()
+                   if k not in IDENTIFIER_EXCLUDED}
 # predict() stops a trajectory beyond this multiple of the largest training |output|, as the
 # dynamics module's free run does: far beyond a stable model, far below float overflow.
 _PREDICT_BOUND_FACTOR = 1e3

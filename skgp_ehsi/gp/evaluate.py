@@ -17,7 +17,6 @@ does not grow with the number of constants.
 from __future__ import annotations
 
 import threading
-from collections.abc import Sequence
 
 import numpy as np
 
@@ -28,7 +27,6 @@ __all__ = [
     "Evaluator",
     "Tape",
     "evaluate",
-    "evaluate_many",
     "evaluate_with_jacobian",
     "feature_rows",
 ]
@@ -259,12 +257,6 @@ def evaluate(program: Program, rows: np.ndarray) -> np.ndarray:
     Returns a new float array of shape (n_samples,); it may hold inf or NaN.
     """
     return _evaluator_for(rows).output(program)
-
-
-def evaluate_many(programs: Sequence[Program], rows: np.ndarray) -> list[np.ndarray]:
-    """Outputs of several programs on the same rows."""
-    evaluator = _evaluator_for(rows)
-    return [evaluator.output(program) for program in programs]
 
 
 class Tape:

@@ -109,10 +109,6 @@ def _penalised(losses: np.ndarray, programs: Sequence[Program], coefficient: flo
     return losses + coefficient * sizes
 
 
-def _sanitise(losses: np.ndarray) -> np.ndarray:
-    return np.where(np.isfinite(losses), losses, np.inf)
-
-
 class _Generation:
     """Scoring of a population in place, shared by the first and every later generation.
 
