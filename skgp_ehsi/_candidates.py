@@ -126,19 +126,10 @@ def candidate_programs(
     costs an output-error fit, and large one-step fits (without parsimony, a run's best is
     usually bloated) are the ones that extrapolate worst. The list stops at ``max_candidates``.
     """
-    states = estimator._run_states
-    found = [
-        (scaled_program(state.best_program, state.best_intercept, state.best_slope),
-         f"run {k} best")
-        for k, state in enumerate(states)
-    ]
-    run_of: dict[Program, int] = {}
-    for k, state in enumerate(states):
-        for slots in (state.pareto.best_by_size, state.pareto.with_poles_by_size):
-            for program, _, intercept, slope in slots.values():
-                run_of.setdefault(scaled_program(program, intercept, slope), k)
+    found = [(program, f"run {k} best") for k, program in estimator.runs_["program"].items()]
     front = estimator.pareto_front_.sort_values("error", kind="stable")
-    found += [(program, f"run {run_of.get(program, 0)} front") for program in front["program"]]
+    found += [(program, f"run {max(run, 0)} front")
+              for program, run in zip(front["program"], front["run"], strict=True)]
     unique: dict[Program, str] = {}
     for program, origin in found:
         if program.size <= max_size:

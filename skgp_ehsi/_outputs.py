@@ -102,14 +102,20 @@ def results_document(result: ExperimentResult, run_info: dict[str, Any]) -> dict
         "settings": _jsonable(result.settings),
         "models": models,
         "choice_stability": _jsonable(result.stability),
-        "runs": _jsonable(estimator.runs_.reset_index().to_dict(orient="records")),
+        "runs": _runs(estimator),
         "stop_reason": estimator.stop_reason_,
     }
 
 
+def _runs(estimator) -> list:
+    runs = estimator.runs_.drop(columns="program").reset_index()
+    return _jsonable(runs.to_dict(orient="records"))
+
+
 def _search_tables(estimator) -> dict[str, tuple[pd.DataFrame, bool]]:
     """The GP search's own tables: file name to (frame, write the index)."""
-    return {"history.csv": (estimator.history_, True), "runs.csv": (estimator.runs_, True),
+    return {"history.csv": (estimator.history_, True),
+            "runs.csv": (estimator.runs_.drop(columns="program"), True),
             "pareto_front.csv": (estimator.pareto_front_.drop(columns="program"), False)}
 
 
@@ -131,7 +137,7 @@ def write_search_results(estimator, directory: Path, run_info: dict[str, Any]) -
         "versions": versions(),
         "settings": _jsonable(estimator.get_params(deep=False)),
         "models": [],
-        "runs": _jsonable(estimator.runs_.reset_index().to_dict(orient="records")),
+        "runs": _runs(estimator),
         "stop_reason": estimator.stop_reason_,
     }
     path = directory / "results.json"

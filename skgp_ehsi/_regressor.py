@@ -170,11 +170,13 @@ class GPRegressor(RegressorMixin, BaseEstimator):
     n_generations_ : int
         Generations evaluated in the selected run.
     runs_ : pandas.DataFrame
-        One row per run: best error, expression, size, depth, generations, stop reason.
+        One row per run: best error, expression, size, depth, generations, stop reason and
+        ``program`` (the run's best, both scaling terms included).
     pareto_front_ : pandas.DataFrame
         Error against complexity (size) over all runs and generations, non-dominated only:
         columns ``complexity``, ``error``, ``expression``, ``program`` (both scaling terms
-        included) and ``selected`` (True on the row ``program_`` comes from).
+        included), ``selected`` (True on the row ``program_`` comes from) and ``run`` (the
+        first run whose own front holds it).
     stop_reason_ : str
         Why the selected run stopped: "generations", "fitness_threshold",
         "n_iter_no_change" or "interrupted".
@@ -347,7 +349,7 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         self.history_ = history_frame(state)
         self.n_generations_ = state.n_generations
         self.runs_ = runs_frame(states, names)
-        self.pareto_front_ = pareto_frame(front, names, index)
+        self.pareto_front_ = pareto_frame(front, names, index, states)
         self.stop_reason_ = state.stop_reason
         self._expression_names = names
         if any(s.interrupted for s in states) or len(states) < self.n_runs:

@@ -108,6 +108,7 @@ def runs_frame(states: Sequence[RunState], names: Sequence[str]) -> pd.DataFrame
                 "evaluations": state.evaluations,
                 "elapsed_seconds": state.elapsed,
                 "stop_reason": state.stop_reason,
+                "program": program,
             }
         )
     return pd.DataFrame(rows).set_index("run")
@@ -165,8 +166,17 @@ def merged_front(states: Sequence[RunState]) -> list[tuple[Program, float, float
     return archive.front()
 
 
-def pareto_frame(front, names: Sequence[str], selected: int) -> pd.DataFrame:
-    """The front as a table, one row per size; ``selected`` marks the reported model's row."""
+def pareto_frame(front, names: Sequence[str], selected: int,
+                 states: Sequence[RunState] = ()) -> pd.DataFrame:
+    """The front as a table, one row per size; ``selected`` marks the reported model's row.
+
+    ``run`` is the first of ``states`` whose own archive holds the row's program (-1 if none).
+    """
+    run_of: dict = {}
+    for k, state in enumerate(states):
+        for slots in (state.pareto.best_by_size, state.pareto.with_poles_by_size):
+            for program, _, _, _ in slots.values():
+                run_of.setdefault(program, k)
     rows = []
     for k, (program, loss, intercept, slope) in enumerate(front):
         scaled = scaled_program(program, intercept, slope)
@@ -177,10 +187,11 @@ def pareto_frame(front, names: Sequence[str], selected: int) -> pd.DataFrame:
                 "expression": scaled.to_infix(names, EXPRESSION_PRECISION),
                 "program": scaled,
                 "selected": k == selected,
+                "run": run_of.get(program, -1),
             }
         )
     return pd.DataFrame(
-        rows, columns=["complexity", "error", "expression", "program", "selected"]
+        rows, columns=["complexity", "error", "expression", "program", "selected", "run"]
     )
 
 
