@@ -14,7 +14,6 @@ import numpy as np
 
 from ._refine import RefinementProblem, refine_program
 from ._regressor import GPRegressor
-from ._results import scaled_program
 from .dynamics import DynamicFeatures, filter_coefficient
 from .gp.evaluate import evaluate, feature_rows
 from .gp.parse import parse
