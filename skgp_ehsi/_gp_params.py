@@ -77,6 +77,7 @@ GP_PARAMETERS: dict[str, GPParameter] = {
     # joblib's meaning: 1, 2, ... workers, or -1, -2, ... for all cores but |n| - 1; 0 is none.
     "n_jobs": GPParameter(None, [Interval(Integral, None, -1, closed="right"),
                                  Interval(Integral, 1, None, closed="left"), None]),
+    "engine": GPParameter("numpy", [StrOptions({"numpy", "compiled", "auto"})]),
     "random_state": GPParameter(None, ["random_state"]),
     "verbose": GPParameter(0, ["verbose"]),
     "warm_start": GPParameter(False, ["boolean"]),
@@ -223,4 +224,18 @@ def build_config(params: dict, n_features: int) -> EvolutionConfig:
         fitness_threshold=params["fitness_threshold"],
         n_iter_no_change=params["n_iter_no_change"],
         tol=params["tol"],
+        engine=_engine(params["engine"]),
     )
+
+
+def _engine(name: str) -> str:
+    """The interpreter ``engine`` names: "auto" is the compiled one where numba is installed."""
+    from .gp.compiled import is_available
+
+    if name == "auto":
+        return "compiled" if is_available() else "numpy"
+    if name == "compiled" and not is_available():
+        from ._extras import install_hint
+
+        raise ImportError(f"engine='compiled' needs numba: {install_hint('fast')}")
+    return name

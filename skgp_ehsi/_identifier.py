@@ -118,7 +118,7 @@ init_depth, max_depth, max_size, singularity_check, const_range, require_all_fea
 seed_programs, elitism, selection, tournament_size, p_crossover, p_subtree_mutation, \
 p_hoist_mutation, p_point_mutation, p_point_replace, linear_scaling, const_optimization_share, \
 const_optimization_max_nfev, fitness_threshold, n_iter_no_change, tol, model_selection, n_jobs, \
-random_state, verbose
+engine, random_state, verbose
         The GP settings, with the meaning and defaults of :class:`~skgp_ehsi.GPRegressor`,
         except ``max_size=None`` and ``model_selection="accuracy"``: the free-run results in
         ``benchmarks/results/freerun.md`` were measured with these, and the regressor's
@@ -258,6 +258,7 @@ random_state, verbose
         tol=0.0,
         model_selection="accuracy",
         n_jobs=None,
+        engine="numpy",
         random_state=None,
         verbose=0,
     ):
@@ -306,6 +307,7 @@ random_state, verbose
         self.tol = tol
         self.model_selection = model_selection
         self.n_jobs = n_jobs
+        self.engine = engine
         self.random_state = random_state
         self.verbose = verbose
 

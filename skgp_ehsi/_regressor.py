@@ -142,6 +142,14 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         Joblib workers: independent runs in parallel when ``n_runs > 1``, otherwise batches of
         programs scored in parallel (serial when the problem is too small to pay off). The
         result does not depend on ``n_jobs``.
+    engine : {"numpy", "compiled", "auto"}, default="numpy"
+        The interpreter that evaluates programs for one-step scoring: the numpy reference,
+        or the compiled one (numba, the ``fast`` extra: ``pip install "skgp_ehsi[fast]"``),
+        which evaluates a block of programs in one call; ``"auto"`` takes the compiled one
+        where numba is installed. Outputs agree to 1e-12 relative (the C library's
+        transcendental functions may differ from numpy's in the last bit), so fitted models
+        may differ between engines; within an engine the same seed gives the same model.
+        Constant fitting and simulation-error scoring run on numpy either way.
     random_state : int, RandomState instance or None, default=None
         Seed of every random choice.
     verbose : int, default=0
@@ -242,6 +250,7 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         tol=0.0,
         model_selection="best",
         n_jobs=None,
+        engine="numpy",
         random_state=None,
         verbose=0,
         warm_start=False,
@@ -275,6 +284,7 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         self.tol = tol
         self.model_selection = model_selection
         self.n_jobs = n_jobs
+        self.engine = engine
         self.random_state = random_state
         self.verbose = verbose
         self.warm_start = warm_start

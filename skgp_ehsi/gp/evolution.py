@@ -59,6 +59,7 @@ class EvolutionConfig:
     n_iter_no_change: int | None = None
     tol: float = 0.0
     singularity_check: bool = True
+    engine: str = "numpy"  # "numpy" or "compiled" (gp.compiled, for one-step scoring)
 
     @property
     def terminals(self) -> TerminalSpec:
@@ -67,7 +68,7 @@ class EvolutionConfig:
     @property
     def score_settings(self) -> ScoreSettings:
         return ScoreSettings(
-            self.fitness, self.linear_scaling, self.constant_optimization_max_nfev
+            self.fitness, self.linear_scaling, self.constant_optimization_max_nfev, self.engine
         )
 
 

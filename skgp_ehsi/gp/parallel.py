@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from joblib import Parallel, delayed
 
+from .compiled import compilable
 from .constants import optimize_constants
 from .evaluate import Evaluator
 from .fitness import Fitness, Target, score_block
@@ -53,6 +54,7 @@ class ScoreSettings:
     fitness: Fitness
     linear_scaling: bool
     max_nfev: int
+    engine: str = "numpy"  # which interpreter evaluates the outputs: "numpy" or "compiled"
 
 
 def refit_constants(
@@ -103,14 +105,23 @@ def score_batch(
     not grow with the batch size.
     """
     evaluator = Evaluator(data.rows)
+    # The compiled engine evaluates a whole block in one call; custom primitives stay numpy's.
+    compiled = _compiled_evaluator(data.rows) if settings.engine == "compiled" else None
     target = Target(data.y, data.sample_weight)
     n_rows = max(1, BLOCK_BYTES // (8 * data.n_samples))
     block = np.empty((n_rows, data.n_samples))
     scratch = (np.empty_like(block), np.empty_like(block))
     results: list = []
     pending: list[tuple[int, Program]] = []  # (position in results, program) of block rows
+    deferred: list[int] = []  # block rows the compiled engine fills at the flush
 
     def flush() -> None:
+        if deferred:
+            rows = np.array(deferred)
+            compiled_block = compiled.outputs_into(
+                [pending[k][1] for k in deferred], np.empty((len(deferred), data.n_samples)))
+            block[rows] = compiled_block
+            deferred.clear()
         scores = score_block(
             block[: len(pending)], target, settings.fitness, settings.linear_scaling, scratch
         )
@@ -122,10 +133,13 @@ def score_batch(
         if failed is not None:
             results.append(failed)
             continue
-        with np.errstate(all="ignore"):
-            output = evaluator.output_unguarded(program)
-        block[len(pending)] = output
-        evaluator.release(output)
+        if compiled is not None and compilable(program.function_set):
+            deferred.append(len(pending))
+        else:
+            with np.errstate(all="ignore"):
+                output = evaluator.output_unguarded(program)
+            block[len(pending)] = output
+            evaluator.release(output)
         pending.append((len(results), program))
         results.append(None)
         if len(pending) == n_rows:
@@ -133,6 +147,21 @@ def score_batch(
     if pending:
         flush()
     return results
+
+
+_COMPILED: dict[int, object] = {}
+
+
+def _compiled_evaluator(rows: np.ndarray):
+    """One compiled evaluator per data array of this process (its stack is reused)."""
+    from .compiled import CompiledEvaluator
+
+    evaluator = _COMPILED.get(id(rows))
+    if evaluator is None or evaluator.rows is not rows:
+        evaluator = CompiledEvaluator(rows)
+        _COMPILED.clear()  # one fit's data at a time: nothing accumulates across fits
+        _COMPILED[id(rows)] = evaluator
+    return evaluator
 
 
 class Scorer:

@@ -1,0 +1,152 @@
+"""The numpy and the compiled engine side by side: scoring throughput and whole fits.
+
+Two measurements, both on one core (BLAS at one thread, ``n_jobs=1``), CPU seconds:
+
+- scoring: :func:`skgp_ehsi.gp.parallel.score_batch` on the same population of 500 random
+  programs (ramped half-and-half, depths 3-6) on 2,000 samples, for an add/sub/mul library and
+  for add/sub/mul/div/tanh; the fastest of 5 calls after a warm-up, in node-samples per second;
+- fits: ``GPRegressor`` at the throughput family's settings (population 500, 30 generations,
+  2,000 samples, add/sub/mul/div/tanh, ``const_optimization_share=0``) on two targets over
+  ``random_state`` 0-4 with each engine: CPU seconds and test R² per seed (the engines evolve
+  different models from the same seed, since their ``tanh`` differs in the last bit).
+
+Usage::
+
+    python -m benchmarks.engines      # writes benchmarks/results/engines.md
+
+The first compiled call builds numba's cache (a few seconds, once per install); it is
+measured apart as the first-fit latency.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+
+import argparse  # noqa: E402
+import datetime  # noqa: E402
+import platform  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from benchmarks.report import md_table  # noqa: E402
+
+RESULTS = Path(__file__).resolve().parent / "results"
+TARGETS = {
+    "x0*x1 + tanh(x2) + x2^2/2": lambda x: x[:, 0] * x[:, 1] + np.tanh(x[:, 2])
+    + x[:, 2] ** 2 / 2,
+    "x0*x1 + tanh(x2) - 0.5*x0/(1 + x2^2)": lambda x: x[:, 0] * x[:, 1] + np.tanh(x[:, 2])
+    - 0.5 * x[:, 0] / (1 + x[:, 2] ** 2),
+}
+ENGINES = ("numpy", "compiled")
+
+
+def _data(n: int, seed: int) -> np.ndarray:
+    return np.random.default_rng(seed).uniform(-3, 3, (n, 3))
+
+
+def scoring(repeats: int = 5) -> list[dict]:
+    from skgp_ehsi.gp.evaluate import feature_rows
+    from skgp_ehsi.gp.fitness import BUILTIN_METRICS
+    from skgp_ehsi.gp.init import TerminalSpec, initial_population
+    from skgp_ehsi.gp.parallel import FitData, ScoreSettings, score_batch
+    from skgp_ehsi.gp.primitives import FunctionSet
+
+    X = _data(2000, 0)
+    y = TARGETS["x0*x1 + tanh(x2) + x2^2/2"](X)
+    data = FitData(feature_rows(X), y, np.ones_like(y))
+    rows = []
+    for library in (("add", "sub", "mul"), ("add", "sub", "mul", "div", "tanh")):
+        functions = FunctionSet.from_names(library)
+        population = initial_population(np.random.default_rng(1), 500, (3, 6), functions,
+                                        TerminalSpec(3, (-1.0, 1.0)), max_depth=20)
+        node_samples = sum(p.size for p in population) * len(y)
+        for engine in ENGINES:
+            settings = ScoreSettings(BUILTIN_METRICS["sse"], True, 10, engine)
+            score_batch(population[:10], data, settings, False)  # warm-up
+            best = np.inf
+            for _ in range(repeats):
+                started = time.process_time()
+                score_batch(population, data, settings, False)
+                best = min(best, time.process_time() - started)
+            rows.append({"library": "/".join(library), "engine": engine,
+                         "cpu_ms": 1e3 * best, "node_samples_per_s": node_samples / best})
+    return rows
+
+
+def fits(seeds=range(5)) -> list[dict]:
+    from skgp_ehsi import GPRegressor
+
+    X, X_test = _data(2000, 0), _data(2000, 1)
+    rows = []
+    for name, target in TARGETS.items():
+        y, y_test = target(X), target(X_test)
+        for engine in ENGINES:
+            for seed in seeds:
+                model = GPRegressor(population_size=500, generations=30, n_jobs=1,
+                                    function_set=("add", "sub", "mul", "div", "tanh"),
+                                    const_optimization_share=0.0, random_state=seed,
+                                    engine=engine)
+                started = time.process_time()
+                model.fit(X, y)
+                rows.append({"target": name, "engine": engine, "seed": seed,
+                             "cpu_s": time.process_time() - started,
+                             "test_r2": model.score(X_test, y_test),
+                             "size": model.program_.size})
+    return rows
+
+
+def first_fit_latency() -> float:
+    """Seconds of a tiny compiled fit in a fresh interpreter (numba's cache warm or not)."""
+    import subprocess
+    import sys
+
+    code = ("import time, numpy as np; t = time.perf_counter(); "
+            "from skgp_ehsi import GPRegressor; X = np.random.default_rng(0).normal(size=(50, 2));"
+            " GPRegressor(population_size=20, generations=2, engine='compiled').fit(X, X[:, 0]);"
+            " print(time.perf_counter() - t)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument("--quick", action="store_true", help="one seed, one repeat")
+    args = parser.parse_args(argv)
+    import numba
+    import sklearn
+
+    latency = first_fit_latency()
+    score_rows = pd.DataFrame(scoring(1 if args.quick else 5))
+    fit_rows = pd.DataFrame(fits(range(1) if args.quick else range(5)))
+    summary = fit_rows.groupby(["target", "engine"]).agg(
+        cpu_s_median=("cpu_s", "median"), cpu_s_min=("cpu_s", "min"),
+        cpu_s_max=("cpu_s", "max"), test_r2_median=("test_r2", "median"),
+        test_r2_min=("test_r2", "min")).reset_index()
+    lines = [
+        "# The numpy and the compiled engine", "",
+        f"Written by `python -m benchmarks.engines` on {datetime.date.today().isoformat()} "
+        f"({platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+        f"numpy {np.__version__}, numba {numba.__version__}, scikit-learn "
+        f"{sklearn.__version__}); one core, CPU seconds.", "",
+        f"First compiled fit in a fresh interpreter (import, numba cache, tiny fit): "
+        f"{latency:.2f} s.", "",
+        "## Scoring 500 random programs on 2,000 samples (fastest of the repeats)", "",
+        md_table(score_rows), "",
+        "## Fits, seeds 0-4: median and range", "", md_table(summary), "",
+        "## Fits, per seed", "", md_table(fit_rows), "",
+    ]
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "engines.md").write_text("\n".join(lines))
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,266 @@
+"""The compiled interpreter: many programs evaluated in one call, without a Python call per node.
+
+An implementation of what :mod:`~skgp_ehsi.gp.evaluate` computes, for the built-in primitives,
+with numba (the optional ``fast`` extra, imported only when this engine is asked for). Programs
+in the flat prefix encoding are concatenated into one array of operation codes; one compiled
+call evaluates a whole block of them, sample block by sample block (a stack of ``_LANES``
+values per level stays in the L1 cache), with the protected rules of
+:mod:`~skgp_ehsi.gp.primitives`. Floating-point faults give non-finite values, as in the numpy
+engine, never a warning or an exception.
+
+The numpy engine stays the reference: the arithmetic is the same IEEE operations in the same
+order; ``tanh`` is a vectorisable approximation within 2 ulp of numpy's, and the other
+transcendental functions are the C library's, which may differ from numpy's own in the last
+bit (``tests/gp/test_compiled.py`` bounds the difference at 1e-12 relative).
+Programs with a custom primitive are left to the numpy engine by the caller
+(:func:`compilable`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from .primitives import BUILTIN_PRIMITIVES, EXP_CLIP, PROTECTION_THRESHOLD, FunctionSet
+from .program import CONSTANT, Program
+
+__all__ = ["CompiledEvaluator", "compilable", "is_available"]
+
+# Operation codes of the compiled interpreter; leaves are CONSTANT (-1) and features -(i + 2),
+# as in a program's own codes.
+_OPCODES = {name: k for k, name in enumerate(
+    ("add", "sub", "mul", "div", "inv", "neg", "square", "sqrt", "log", "exp", "sin", "cos",
+     "tanh", "abs"))}
+_LANES = 256  # samples per block: a stack level is 2 KiB
+
+
+def is_available() -> bool:
+    """Is numba installed (the ``fast`` extra)?"""
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def compilable(function_set: FunctionSet) -> bool:
+    """Are all of ``function_set``'s primitives built-in ones the compiled engine knows?"""
+    return all(BUILTIN_PRIMITIVES.get(p.name) == p and p.name in _OPCODES
+               for p in function_set.primitives)
+
+
+def _opcode_table(function_set: FunctionSet) -> np.ndarray:
+    return np.array([_OPCODES[p.name] for p in function_set.primitives], dtype=np.int64)
+
+
+_KERNEL = None
+
+
+def _kernel():
+    """The compiled evaluation loop, built (or loaded from numba's cache) on first use."""
+    global _KERNEL
+    if _KERNEL is None:
+        _KERNEL = _build_kernel()
+    return _KERNEL
+
+
+# tanh in arithmetic the compiler vectorises (the C library's is a call per value, about 15 ns
+# on this project's machine, as slow as numpy's own without AVX-512). Below |x| = 0.625, the
+# odd rational approximation of Cephes' tanh; above, (1 - e) / (1 + e) with e = exp(-2|x|)
+# from Cephes' exp rational on the reduced argument and 2^k from a table; from |x| = 19.5 on,
+# tanh is 1 to double precision. Relative error at most 4e-16 (2 ulp), measured against
+# numpy's tanh over dense grids in tests/gp/test_compiled.py; NaN, the infinities and the
+# signed zeros are kept.
+_TANH_P = (-9.64399179425052238628e-1, -9.92877231001918586564e1, -1.61468768441708447952e3)
+_TANH_Q = (1.12811678491632931402e2, 2.23548839060100448583e3, 4.84406305325125486048e3)
+_EXP_P = (1.26177193074810590878e-4, 3.02994407707441961300e-2, 9.99999999999999999910e-1)
+_EXP_Q = (3.00198505138664455042e-6, 2.52448340349684104192e-3, 2.27265548208155028766e-1,
+          2.00000000000000000009e0)
+_LN2_HIGH, _LN2_LOW = 6.93145751953125e-1, 1.42860682030941723212e-6
+_LOG2E = 1.4426950408889634073599
+_TANH_SMALL, _TANH_ONE = 0.625, 19.5
+_POWERS_OF_HALF = np.array([2.0 ** -k for k in range(64)])
+
+
+def _build_tanh():
+    from numba import njit
+
+    p0, p1, p2 = _TANH_P
+    q0, q1, q2 = _TANH_Q
+    e0, e1, e2 = _EXP_P
+    f0, f1, f2, f3 = _EXP_Q
+    high, low, log2e, small_limit, one_limit = (_LN2_HIGH, _LN2_LOW, _LOG2E, _TANH_SMALL,
+                                                _TANH_ONE)
+    powers = _POWERS_OF_HALF
+
+    @njit(inline="always", error_model="numpy")
+    def tanh(v):  # pragma: no cover - compiled
+        a = abs(v)
+        z = v * v
+        small = v + v * z * (((p0 * z + p1) * z + p2) / (((z + q0) * z + q1) * z + q2))
+        r = -2.0 * min(a, one_limit)
+        k = np.floor(r * log2e + 0.5)
+        f = r - k * high - k * low
+        ff = f * f
+        px = f * ((e0 * ff + e1) * ff + e2)
+        e = (1.0 + 2.0 * (px / ((((f0 * ff + f1) * ff + f2) * ff + f3) - px))) * powers[int(-k)]
+        large = (1.0 - e) / (1.0 + e) if a < one_limit else 1.0
+        large = large if v >= 0 else -large
+        w = small if a < small_limit else large
+        return w if (a == a and a != 0.0) else v  # NaN stays NaN, -0.0 stays -0.0
+
+    return tanh
+
+
+def _build_kernel():
+    from numba import njit
+
+    _tanh = _build_tanh()
+    threshold, clip, lanes = PROTECTION_THRESHOLD, EXP_CLIP, _LANES
+    add, sub, mul, div, inv, neg, square, sqrt, log, exp, sin, cos, tanh, _ = range(14)  # abs last
+
+    @njit(cache=True, nogil=True, error_model="numpy")
+    def evaluate_block(ops, constants, starts, rows, out, stack):  # pragma: no cover - compiled
+        n_samples = rows.shape[1]
+        for p in range(starts.size - 1):
+            for first in range(0, n_samples, lanes):
+                n = min(lanes, n_samples - first)
+                top = 0
+                for i in range(starts[p + 1] - 1, starts[p] - 1, -1):
+                    op = ops[i]
+                    if op == -1:
+                        value = constants[i]
+                        for k in range(n):
+                            stack[top, k] = value
+                        top += 1
+                        continue
+                    if op < -1:
+                        feature = -op - 2
+                        for k in range(n):
+                            stack[top, k] = rows[feature, first + k]
+                        top += 1
+                        continue
+                    if op <= div:
+                        # Binary: the first argument is on top, the second below it.
+                        a, b = top - 1, top - 2
+                        if op == add:
+                            for k in range(n):
+                                stack[b, k] = stack[a, k] + stack[b, k]
+                        elif op == sub:
+                            for k in range(n):
+                                stack[b, k] = stack[a, k] - stack[b, k]
+                        elif op == mul:
+                            for k in range(n):
+                                stack[b, k] = stack[a, k] * stack[b, k]
+                        else:
+                            for k in range(n):
+                                d = stack[b, k]
+                                # "not |d| >= threshold": NaN counts as unsafe, as in numpy's
+                                stack[b, k] = stack[a, k] / d if abs(d) >= threshold else 1.0
+                        top -= 1
+                        continue
+                    a = top - 1
+                    if op == inv:
+                        for k in range(n):
+                            d = stack[a, k]
+                            stack[a, k] = 1.0 / d if abs(d) >= threshold else 1.0
+                    elif op == neg:
+                        for k in range(n):
+                            stack[a, k] = -stack[a, k]
+                    elif op == square:
+                        for k in range(n):
+                            stack[a, k] = stack[a, k] * stack[a, k]
+                    elif op == sqrt:
+                        for k in range(n):
+                            stack[a, k] = np.sqrt(abs(stack[a, k]))
+                    elif op == log:
+                        for k in range(n):
+                            m = abs(stack[a, k])
+                            stack[a, k] = np.log(m) if m >= threshold else 0.0
+                    elif op == exp:
+                        for k in range(n):
+                            x = stack[a, k]
+                            # "x > clip" keeps NaN, as np.minimum does.
+                            stack[a, k] = np.exp(clip if x > clip else x)
+                    elif op == sin:
+                        for k in range(n):
+                            stack[a, k] = np.sin(stack[a, k])
+                    elif op == cos:
+                        for k in range(n):
+                            stack[a, k] = np.cos(stack[a, k])
+                    elif op == tanh:
+                        for k in range(n):
+                            stack[a, k] = _tanh(stack[a, k])
+                    else:
+                        for k in range(n):
+                            stack[a, k] = abs(stack[a, k])
+                for k in range(n):
+                    out[p, first + k] = stack[0, k]
+
+    return evaluate_block
+
+
+class CompiledEvaluator:
+    """Evaluates blocks of programs on fixed feature rows in one compiled call each.
+
+    Parameters
+    ----------
+    rows : ndarray of shape (n_features, n_samples)
+        Inputs as returned by :func:`~skgp_ehsi.gp.evaluate.feature_rows`.
+
+    Raises
+    ------
+    ImportError
+        If numba is not installed, naming the extra that brings it.
+    """
+
+    def __init__(self, rows: np.ndarray):
+        if not is_available():
+            raise ImportError("The compiled engine needs numba (the optional 'fast' extra).")
+        self.rows = np.ascontiguousarray(np.asarray(rows, dtype=np.float64))
+        self._tables: dict = {}
+        self._stack = np.empty((0, _LANES))
+
+    def outputs_into(self, programs: Sequence[Program], out: np.ndarray) -> np.ndarray:
+        """Write each program's output into the matching row of ``out``; return ``out``.
+
+        Every program's function set must be :func:`compilable`.
+        """
+        ops, constants, starts = self._encode(programs)
+        # A reverse pass over prefix codes holds at most depth + 1 values (with a margin).
+        levels = max((p.depth for p in programs), default=1) + 2
+        if self._stack.shape[0] < levels:
+            self._stack = np.empty((levels, _LANES))
+        _kernel()(ops, constants, starts, self.rows, out, self._stack)
+        return out
+
+    def output(self, program: Program) -> np.ndarray:
+        """One program's output, a new array."""
+        return self.outputs_into([program], np.empty((1, self.rows.shape[1])))[0]
+
+    def _encode(self, programs: Sequence[Program]):
+        starts = np.zeros(len(programs) + 1, dtype=np.int64)
+        np.cumsum([p.size for p in programs], out=starts[1:])
+        ops = np.empty(starts[-1], dtype=np.int64)
+        constants = np.zeros(starts[-1])
+        for program, start in zip(programs, starts.tolist(), strict=False):
+            codes = program.codes
+            table = self._table(program.function_set)
+            functions = codes >= 0
+            block = np.where(functions, table[np.where(functions, codes, 0)], codes)
+            ops[start:start + program.size] = block
+            leaf = codes == CONSTANT
+            constants[start:start + program.size][leaf] = program.constants[leaf]
+        return ops, constants, starts
+
+    def _table(self, function_set: FunctionSet) -> np.ndarray:
+        table = self._tables.get(id(function_set))
+        if table is None or table[0] is not function_set:
+            if not compilable(function_set):
+                raise ValueError("The compiled engine evaluates built-in primitives only; "
+                                 "this function set has a custom one.")
+            table = (function_set, _opcode_table(function_set))
+            self._tables[id(function_set)] = table
+        return table[1]
+

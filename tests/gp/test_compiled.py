@@ -1,0 +1,184 @@
+"""The compiled engine against the numpy reference: same outputs within 1e-12, same faults.
+
+numba comes with the test extra; where it is missing (the ``fast`` extra not installed) the
+engine must say so by name, and ``engine="auto"`` must fall back to numpy: both are tested
+either way.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from skgp_ehsi import GPRegressor, make_function
+from skgp_ehsi.gp import compiled
+from skgp_ehsi.gp.evaluate import Evaluator, feature_rows
+from skgp_ehsi.gp.fitness import BUILTIN_METRICS
+from skgp_ehsi.gp.init import TerminalSpec, random_tree
+from skgp_ehsi.gp.parallel import FitData, ScoreSettings, score_batch
+from skgp_ehsi.gp.parse import parse
+from skgp_ehsi.gp.primitives import BUILTIN_PRIMITIVES, FunctionSet
+from skgp_ehsi.gp.program import Program
+
+ALL = FunctionSet(tuple(BUILTIN_PRIMITIVES.values()))
+NAMES = ["x0", "x1", "x2"]
+needs_numba = pytest.mark.skipif(not compiled.is_available(),
+                                 reason="numba (the fast extra) is not installed")
+
+
+def _inputs(n=700, seed=0):
+    """Inputs that reach the protected edges: exact zeros, values below the threshold, large
+    values that overflow exp and square, and ordinary ones."""
+    rng = np.random.default_rng(seed)
+    X = rng.uniform(-3, 3, (n, 3))
+    X[::7, 0] = 0.0
+    X[1::11, 1] = 1e-8 * rng.standard_normal(X[1::11, 1].shape)
+    X[2::13, 2] = rng.choice([-1e200, 1e200, 400.0, -400.0], X[2::13, 2].shape)
+    return X
+
+
+TRANSCENDENTAL = ("tanh", "exp", "log", "sin", "cos", "sqrt")
+
+
+def _nudged(program, rng):
+    """``program`` with each transcendental node's result scaled by its own 1 +- 4 ulp."""
+    def nudge(function, factor):
+        return lambda *args: function(*args) * factor
+
+    primitives = list(program.function_set.primitives)
+    codes = program.codes.copy()
+    for i, code in enumerate(program.codes.tolist()):
+        if code >= 0 and primitives[code].name in TRANSCENDENTAL:
+            factor = 1 + rng.choice([-8.9e-16, 8.9e-16])
+            primitives.append(dataclasses.replace(
+                primitives[code], name=f"{primitives[code].name}_{i}",
+                function=nudge(primitives[code].function, factor)))
+            codes[i] = len(primitives) - 1
+    return Program(codes, program.constants, FunctionSet(tuple(primitives)))
+
+
+def _agree(reference, value, program=None, rows=None):
+    """Same faults; finite values within 1e-12 relative, or, where the program amplifies the
+    last bits of a transcendental result (``log(tanh(x))`` with ``tanh(x)`` near 1), within
+    ten times what changes of 4 ulp in those results (each node its own) do to the numpy
+    engine's output."""
+    finite = np.isfinite(reference)
+    assert np.array_equal(finite, np.isfinite(value))
+    assert np.array_equal(np.isnan(reference), np.isnan(value))
+    assert np.array_equal(reference[~finite & ~np.isnan(reference)],
+                          value[~finite & ~np.isnan(reference)])  # the same infinities
+    difference = np.abs(value[finite] - reference[finite])
+    close = difference <= 1e-12 * np.abs(reference[finite]) + 1e-300
+    if close.all():
+        return 0
+    assert program is not None, (difference.max(), reference[finite][~close][:3])
+    spread = np.zeros_like(difference)
+    rng = np.random.default_rng(0)
+    for _ in range(8):
+        with np.errstate(all="ignore"):
+            nudged = Evaluator(rows).output(_nudged(program, rng))
+        spread = np.maximum(spread, np.abs(nudged[finite] - reference[finite]))
+    assert np.all(close | (difference <= 10 * spread)), (
+        program.to_infix(NAMES), difference[~close].max(), spread[~close].max())
+    return 1
+
+
+@needs_numba
+def test_tanh_is_within_two_ulp_of_numpys_everywhere():
+    rng = np.random.default_rng(1)
+    grid = np.concatenate([
+        rng.uniform(-3, 3, 100_000), rng.uniform(-30, 30, 100_000),
+        rng.uniform(-0.7, 0.7, 100_000), np.logspace(-320, 3, 20_000),
+        -np.logspace(-320, 3, 20_000),
+        [0.0, -0.0, np.inf, -np.inf, np.nan, 0.625, -0.625, np.nextafter(0.625, 0), 19.5,
+         np.nextafter(19.5, 0), 5e-324, 1e308, -1e308],
+    ])
+    rows = grid[None, :]
+    program = parse("tanh(x0)", ["x0"])
+    value = compiled.CompiledEvaluator(rows).output(program)
+    reference = np.tanh(grid)
+    assert np.array_equal(np.isnan(value), np.isnan(reference))
+    finite = ~np.isnan(reference)
+    relative = np.abs(value[finite] - reference[finite]) / np.maximum(
+        np.abs(reference[finite]), 1e-300)
+    assert relative.max() <= 5e-16, relative.max()  # measured 4.0e-16 (1.8 ulp)
+    assert np.array_equal(np.signbit(value[finite]), np.signbit(reference[finite]))
+
+
+@needs_numba
+@pytest.mark.parametrize("seed", range(40))
+def test_random_programs_agree_with_the_numpy_engine(seed):
+    rng = np.random.default_rng(seed)
+    rows = feature_rows(_inputs(seed=seed))
+    programs = [random_tree(rng, int(rng.integers(2, 8)), "grow", ALL,
+                            TerminalSpec(3, (-3.0, 3.0))) for _ in range(25)]
+    values = compiled.CompiledEvaluator(rows).outputs_into(
+        programs, np.empty((len(programs), rows.shape[1])))
+    evaluator = Evaluator(rows)
+    amplified = 0
+    for program, value in zip(programs, values, strict=True):
+        with np.errstate(all="ignore"):
+            reference = evaluator.output(program)
+        amplified += _agree(reference, value, program, rows)
+    # Measured over seeds 0-39 here: 4 of 1,000 programs amplify the last bits.
+    assert amplified <= 3, amplified
+
+
+@needs_numba
+def test_every_primitive_at_its_edges():
+    edges = np.array([0.0, -0.0, 1e-7, -1e-7, 1e-6, -1e-6, 49.9, 50.0, 50.1, 710.0, -710.0,
+                      1e300, -1e300, np.inf, -np.inf, np.nan, 3.0, -3.0])
+    rows = np.vstack([edges, edges[::-1]])
+    evaluator = Evaluator(rows)
+    engine = compiled.CompiledEvaluator(rows)
+    for primitive in BUILTIN_PRIMITIVES.values():
+        text = f"{primitive.name}(x0, x1)" if primitive.arity == 2 else f"{primitive.name}(x0)"
+        program = parse(text, ["x0", "x1"], ALL)
+        with np.errstate(all="ignore"):
+            reference = evaluator.output(program)
+        _agree(reference, engine.output(program))
+
+
+@needs_numba
+def test_scores_agree_and_custom_primitives_stay_with_numpy():
+    X = _inputs(400)
+    y = X[:, 0] * X[:, 1] + np.tanh(X[:, 2])
+    data = FitData(feature_rows(X), y, np.ones_like(y))
+    cube = make_function(lambda a: a * a * a, "cube", 1)
+    mixed = FunctionSet((*ALL.primitives, cube))
+    rng = np.random.default_rng(3)
+    programs = [random_tree(rng, 5, "grow", ALL, TerminalSpec(3, (-3.0, 3.0)))
+                for _ in range(60)]
+    programs.append(parse("cube(x0) + x1", NAMES, mixed))
+    assert not compiled.compilable(mixed)
+    scores = {engine: score_batch(programs, data, ScoreSettings(BUILTIN_METRICS["sse"], True,
+                                                                10, engine), False)
+              for engine in ("numpy", "compiled")}
+    for (_, loss_n, *_), (_, loss_c, *_) in zip(*scores.values(), strict=True):
+        assert (np.isinf(loss_n) and np.isinf(loss_c)) or np.isclose(loss_c, loss_n,
+                                                                     rtol=1e-9, atol=1e-12)
+    assert scores["numpy"][-1][1:] == scores["compiled"][-1][1:]  # the numpy path, exactly
+
+
+@needs_numba
+def test_a_compiled_fit_is_reproducible_for_any_n_jobs(monkeypatch):
+    from skgp_ehsi.gp import parallel
+
+    monkeypatch.setattr(parallel, "MIN_PARALLEL_WORK", 0)  # make the workers score
+    X = _inputs(500)
+    y = X[:, 0] * X[:, 1] + np.tanh(X[:, 2])
+    fits = [GPRegressor(population_size=60, generations=4, random_state=5, engine="compiled",
+                        n_jobs=n_jobs).fit(X, y) for n_jobs in (1, 2)]
+    assert fits[0].expression_ == fits[1].expression_
+    assert fits[0].best_error_ == fits[1].best_error_
+
+
+def test_without_numba_the_engine_is_named_and_auto_falls_back(monkeypatch):
+    monkeypatch.setattr(compiled, "is_available", lambda: False)
+    X = _inputs(100)
+    y = X[:, 0] + X[:, 1]
+    with pytest.raises(ImportError, match=r'pip install "skgp_ehsi\[fast\]"'):
+        GPRegressor(population_size=20, generations=2, engine="compiled").fit(X, y)
+    auto = GPRegressor(population_size=20, generations=2, random_state=0, engine="auto")
+    reference = GPRegressor(population_size=20, generations=2, random_state=0)
+    assert auto.fit(X, y).expression_ == reference.fit(X, y).expression_
