@@ -23,7 +23,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from .primitives import BUILTIN_PRIMITIVES, EXP_CLIP, PROTECTION_THRESHOLD, FunctionSet
-from .program import CONSTANT, Program
+from .program import Program
 
 __all__ = ["CompiledEvaluator", "compilable", "is_available"]
 
@@ -240,18 +240,23 @@ class CompiledEvaluator:
         return self.outputs_into([program], np.empty((1, self.rows.shape[1])))[0]
 
     def _encode(self, programs: Sequence[Program]):
+        """One array of operation codes and one of constants for all ``programs``."""
         starts = np.zeros(len(programs) + 1, dtype=np.int64)
         np.cumsum([p.size for p in programs], out=starts[1:])
-        ops = np.empty(starts[-1], dtype=np.int64)
-        constants = np.zeros(starts[-1])
-        for program, start in zip(programs, starts.tolist(), strict=False):
-            codes = program.codes
-            table = self._table(program.function_set)
-            functions = codes >= 0
-            block = np.where(functions, table[np.where(functions, codes, 0)], codes)
-            ops[start:start + program.size] = block
-            leaf = codes == CONSTANT
-            constants[start:start + program.size][leaf] = program.constants[leaf]
+        codes = np.concatenate([p.codes for p in programs]).astype(np.int64)
+        # A program's constants array holds 0 at every node that is not a constant.
+        constants = np.concatenate([p.constants for p in programs])
+        sets = {id(p.function_set): p.function_set for p in programs}
+        functions = codes >= 0
+        if len(sets) == 1:  # the usual case: one population, one library
+            table = self._table(next(iter(sets.values())))
+            ops = np.where(functions, table[np.where(functions, codes, 0)], codes)
+        else:
+            ops = codes.copy()
+            for program, start in zip(programs, starts.tolist(), strict=False):
+                block = ops[start:start + program.size]
+                mask = block >= 0
+                block[mask] = self._table(program.function_set)[block[mask]]
         return ops, constants, starts
 
     def _table(self, function_set: FunctionSet) -> np.ndarray:
