@@ -261,13 +261,16 @@ def simulate(
     data: SimulationData,
     *,
     stop_on_divergence: bool = True,
+    engine: str = "numpy",
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """Run all segments of ``data`` on the scaled program ``intercept + slope * program``.
 
     Returns ``(outputs, diverged_at)``: ``outputs`` (horizon, S) is the simulated ``y`` after
     each step (NaN from a segment's divergence on), ``diverged_at`` (S,) the step at which each
     segment left the band or turned non-finite (-1 if never). With ``stop_on_divergence`` the
-    first divergence returns None at once, which is all a fitness needs.
+    first divergence returns None at once, which is all a fitness needs. ``engine="compiled"``
+    evaluates the program at each step with :mod:`~skgp_ehsi.gp.compiled` (one call per step
+    instead of one per node), where its function set allows.
     """
     layout = data.layout
     n_derivatives, P, S = layout.n_derivatives, layout.output_lags, data.n_segments
@@ -279,13 +282,14 @@ def simulate(
     diverged_at = np.full(S, -1)
     alive = np.ones(S, dtype=bool)
     dt, alpha = layout.sampling_period, layout.alpha
+    step_output = _step_evaluator(program, rows, engine)
     with np.errstate(all="ignore"):
         for j in range(data.horizon):
             rows[0] = y
             rows[1 : 1 + n_derivatives] = derivatives
             rows[input_slots] = data.exogenous[j]
             rows[lag_slot : lag_slot + P] = lags
-            change = evaluate(program, rows)
+            change = step_output()
             if slope != 1.0 or intercept != 0.0:
                 change = intercept + slope * change
             following = y + change if layout.increment else change
@@ -313,11 +317,22 @@ def simulate(
     return outputs, diverged_at
 
 
+def _step_evaluator(program: Program, rows: np.ndarray, engine: str):
+    """A function that evaluates ``program`` on the current contents of ``rows``."""
+    if engine == "compiled":
+        from .compiled import CompiledEvaluator, compilable
+
+        if compilable(program.function_set):
+            return CompiledEvaluator(rows).bound(program)
+    return lambda: evaluate(program, rows)
+
+
 def simulation_loss(
-    program: Program, intercept: float, slope: float, data: SimulationData, fitness: Fitness
+    program: Program, intercept: float, slope: float, data: SimulationData, fitness: Fitness,
+    engine: str = "numpy",
 ) -> float:
     """The fitness loss of the simulated against the measured outputs; ``inf`` if diverged."""
-    result = simulate(program, intercept, slope, data)
+    result = simulate(program, intercept, slope, data, engine=engine)
     if result is None:
         return np.inf
     outputs = result[0][data.active]
@@ -325,15 +340,17 @@ def simulation_loss(
     return fitness.loss(target, outputs, np.ones_like(target))
 
 
-def _residuals(program, intercept, slope, data: SimulationData) -> np.ndarray | None:
-    result = simulate(program, intercept, slope, data)
+def _residuals(program, intercept, slope, data: SimulationData,
+               engine: str = "numpy") -> np.ndarray | None:
+    result = simulate(program, intercept, slope, data, engine=engine)
     if result is None:
         return None
     return result[0][data.active] - data.target[data.active]
 
 
 def refine_scaling(
-    program: Program, intercept: float, slope: float, data: SimulationData, n_iter: int = 3
+    program: Program, intercept: float, slope: float, data: SimulationData, n_iter: int = 3,
+    engine: str = "numpy",
 ) -> tuple[float, float]:
     """``(a, b)`` improved for the *simulation* error by a damped Gauss-Newton search.
 
@@ -343,7 +360,7 @@ def refine_scaling(
     falls. Returns the start when the program diverges there.
     """
     theta = np.array([intercept, slope], dtype=float)
-    residual = _residuals(program, theta[0], theta[1], data)
+    residual = _residuals(program, theta[0], theta[1], data, engine)
     if residual is None:
         return intercept, slope
     cost = float(np.sum(residual * residual))
@@ -354,7 +371,7 @@ def refine_scaling(
             step = 1e-6 * max(abs(theta[k]), 1e-6 if k == 0 else 1e-3)
             shifted = theta.copy()
             shifted[k] += step
-            moved = _residuals(program, shifted[0], shifted[1], data)
+            moved = _residuals(program, shifted[0], shifted[1], data, engine)
             if moved is None:
                 return float(theta[0]), float(theta[1])
             columns.append((moved - residual) / step)
@@ -368,7 +385,7 @@ def refine_scaling(
         except np.linalg.LinAlgError:
             break
         trial = theta + delta
-        moved = _residuals(program, trial[0], trial[1], data) if np.all(
+        moved = _residuals(program, trial[0], trial[1], data, engine) if np.all(
             np.isfinite(trial)) else None
         trial_cost = float(np.sum(moved * moved)) if moved is not None else np.inf
         if trial_cost < cost:
@@ -417,8 +434,10 @@ def _score_batch(
             else (0.0, 1.0)
         )
         if optimize and settings.linear_scaling:
-            intercept, slope = refine_scaling(program, intercept, slope, simulation)
-        loss = simulation_loss(program, intercept, slope, simulation, settings.fitness)
+            intercept, slope = refine_scaling(program, intercept, slope, simulation,
+                                              engine=settings.engine)
+        loss = simulation_loss(program, intercept, slope, simulation, settings.fitness,
+                               settings.engine)
         if weight and np.isfinite(loss):
             with np.errstate(all="ignore"):
                 one_step = settings.fitness.loss(
