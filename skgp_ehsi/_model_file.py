@@ -183,8 +183,16 @@ def feature_names_in(model: dict, n_features: int):
 
 
 def write_atomically(path: str, text: str) -> None:
-    """Write ``text`` (UTF-8) to ``path`` so that no reader ever sees a partial file."""
-    folder = os.path.dirname(os.path.abspath(path))
+    """Write ``text`` (UTF-8) to ``path`` so that no reader ever sees a partial file.
+
+    A link is written through (its target is replaced, the link stays); a target that exists
+    and is not a regular file (a device, a folder, a pipe) is refused with ``ValueError``.
+    """
+    path = os.path.realpath(path)
+    if os.path.exists(path) and not os.path.isfile(path):
+        raise ValueError(f"{path} exists and is not a regular file; a model is saved as a "
+                         "file of its own.")
+    folder = os.path.dirname(path)
     # A new file of a name nobody can predict, created exclusively (O_EXCL) beside the target:
     # nothing planted in advance can redirect the write.
     descriptor, temporary = tempfile.mkstemp(

@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from ._extras import install_hint
@@ -134,6 +135,11 @@ def _load(args: argparse.Namespace) -> tuple[dict[str, pd.DataFrame], DynamicFea
     records = read_user_records(paths, columns)
     if not args.validation:
         records = split_record(records["train"])
+        for name, part in records.items():
+            if np.ptp(part["position"].to_numpy()) == 0:
+                raise ValueError(f"{args.train}: the {name} part of the 60/20/20 split has a "
+                                 f"constant {args.position_column!r}; there is no response to "
+                                 "identify or score there. Give --validation files instead.")
     features = DynamicFeatures(speed_time_constant=args.speed_time_constant)
     source = {"source": "csv", "files": {name: str(path) for name, path in paths.items()},
               # The equations use the files' own names (paper names only for the bundled data).
@@ -224,7 +230,8 @@ def _main(argv: Sequence[str] | None) -> int:
         records, features, source = _load(args)
         estimator = _estimator(args)
         # Before the fit: a target the results cannot go into fails now, not after minutes.
-        folder.check(result_file_names(records))
+        owned = result_file_names(records)
+        folder.check(owned)
     except ValueError as error:
         parser.exit(2, f"skgp-ehsi: error: {error}\n")
     print(f"skgp-ehsi: {len(records)} records ({', '.join(records)}), training on "
@@ -257,7 +264,7 @@ def _main(argv: Sequence[str] | None) -> int:
         except ValueError as error:
             parser.exit(2, f"skgp-ehsi: error: {error}\n")
         except ExperimentInterrupted as interruption:
-            return _write_interrupted_search(interruption, folder, run_info, started)
+            return _write_interrupted_search(interruption, folder, run_info, started, owned)
         except KeyboardInterrupt:
             print("skgp-ehsi: interrupted before the first generation was complete; there is "
                   "nothing to write.", file=sys.stderr)
@@ -279,7 +286,7 @@ def _main(argv: Sequence[str] | None) -> int:
                  "elapsed_seconds": round(time.perf_counter() - started, 3)}
     written, status = _publish(folder, lambda staged: write_results(
         result, staged, run_info, figures=figures, quantity=source["quantity"],
-        unit=source["unit"], command_unit=source["command_unit"]))
+        unit=source["unit"], command_unit=source["command_unit"]), owned)
     if status:
         return status
     print(f"\nskgp-ehsi: wrote {len(written)} files to {args.output}/ in "
@@ -287,7 +294,7 @@ def _main(argv: Sequence[str] | None) -> int:
     return 130 if interrupted else 0
 
 
-def _publish(folder: OutputFolder, write) -> tuple[list, int]:
+def _publish(folder: OutputFolder, write, owned: list[str]) -> tuple[list, int]:
     """``write(staged)`` into a staging folder, then move it into place.
 
     Returns the paths written and 0, or no paths and the exit status (130 for Ctrl-C, 2 when a
@@ -296,6 +303,7 @@ def _publish(folder: OutputFolder, write) -> tuple[list, int]:
     staged = folder.stage()
     try:
         written = write(staged)
+        folder.publish(staged, owned)
     except KeyboardInterrupt:
         folder.discard(staged)
         print(f"skgp-ehsi: interrupted while writing the results; {folder.path} is as it was.",
@@ -309,16 +317,15 @@ def _publish(folder: OutputFolder, write) -> tuple[list, int]:
     except BaseException:
         folder.discard(staged)
         raise
-    folder.publish(staged)
     return [folder.path / path.name for path in written], 0
 
 
 def _write_interrupted_search(interruption: ExperimentInterrupted, folder: OutputFolder,
-                              run_info: dict, started: float) -> int:
+                              run_info: dict, started: float, owned: list[str]) -> int:
     run_info |= {"interrupted": True, "interrupted_stage": interruption.stage,
                  "elapsed_seconds": round(time.perf_counter() - started, 3)}
     written, status = _publish(folder, lambda staged: write_search_results(
-        interruption.estimator, staged, run_info))
+        interruption.estimator, staged, run_info), owned)
     if not status:
         print(f"skgp-ehsi: interrupted while {interruption.stage}; the GP search had finished, "
               f"so its runs, history and Pareto front are in {folder.path}/ "

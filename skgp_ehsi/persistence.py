@@ -430,4 +430,10 @@ def load_model(path: str | os.PathLike) -> GPRegressor | GPSystemIdentifier:
     --------
     See :func:`save_model`.
     """
-    return from_json(read_bounded(os.fspath(path)))
+    path = os.fspath(path)
+    try:
+        return from_json(read_bounded(path))
+    except ModelFileError as exc:
+        message = str(exc)
+        raise ModelFileError(message if message.startswith(path) else f"{path}: {message}"
+                             ) from None

@@ -1,6 +1,7 @@
 import json
 import re
 import time
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -291,7 +292,8 @@ def test_a_write_that_fails_leaves_the_old_results_untouched(tmp_path, monkeypat
     assert "is as it was" in capsys.readouterr().err
     assert sorted(p.name for p in out.iterdir()) == ["results.json"]
     assert (out / "results.json").read_text() == "old"
-    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out.")]
+    assert not [p for p in [*tmp_path.iterdir(), *out.iterdir()]
+                if p.name.startswith(".skgp-ehsi-")]
     assert original is _outputs.write_results
 
 
@@ -336,3 +338,69 @@ def test_ctrl_c_while_reading_the_files_exits_130_without_a_traceback(tmp_path, 
                "--command-column", "u") == 130
     assert "interrupted; nothing was written" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_an_output_through_a_link_to_another_filesystem(tmp_path):
+    import os
+    import shutil
+    import tempfile
+
+    elsewhere = Path(tempfile.mkdtemp(dir="/dev/shm" if os.path.isdir("/dev/shm") else None))
+    try:
+        os.symlink(elsewhere, tmp_path / "link")
+        assert cli.main([*SHORT, "--output", str(tmp_path / "link")]) == 0
+        assert (elsewhere / "results.json").is_file()
+        assert not [p for p in elsewhere.iterdir() if p.name.startswith(".skgp-ehsi-")]
+    finally:
+        shutil.rmtree(elsewhere, ignore_errors=True)
+
+
+def test_a_new_run_leaves_no_result_of_an_earlier_one(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "free_run.png").write_bytes(b"an earlier run's figure")
+    (out / "notes.txt").write_text("the user's own file")
+    assert run(tmp_path) == 0  # --no-figures
+    assert not (out / "free_run.png").exists()
+    assert (out / "notes.txt").read_text() == "the user's own file"
+
+
+def test_a_writable_output_in_a_read_only_folder(tmp_path):
+    import os
+
+    parent = tmp_path / "read_only"
+    (parent / "out").mkdir(parents=True)
+    os.chmod(parent, 0o555)
+    try:
+        assert cli.main([*SHORT, "--output", str(parent / "out")]) == 0
+        assert (parent / "out" / "results.json").is_file()
+    finally:
+        os.chmod(parent, 0o755)
+
+
+def test_a_new_output_folder_gets_the_usual_permissions(tmp_path):
+    import os
+
+    umask = os.umask(0o022)
+    try:
+        assert run(tmp_path) == 0
+    finally:
+        os.umask(umask)
+    assert oct(os.stat(tmp_path / "out").st_mode & 0o777) == oct(0o755)
+
+
+def test_a_flat_part_of_a_split_train_file_is_refused_before_the_fit(tmp_path, capsys):
+    frame = load_actuator_records()["train"].iloc[:600].copy()
+    frame.loc[420:, "position"] = frame["position"].iloc[420]
+    frame.drop(columns="speed").to_csv(tmp_path / "train.csv", index=False)
+    error = _fails_before_the_fit(tmp_path, capsys, "--train", str(tmp_path / "train.csv"))
+    assert "the validation_2 part of the 60/20/20 split has a constant 'position'" in error
+
+
+def test_a_unit_with_mathtext_characters_is_shown_as_written(tmp_path):
+    with_figures = [a for a in SHORT if a != "--no-figures"]
+    write_user_csv(tmp_path / "train.csv", load_actuator_records()["train"].iloc[:600])
+    assert cli.main([*with_figures, "--output", str(tmp_path / "out"), "--train",
+                     str(tmp_path / "train.csv"), "--position-column", "angle",
+                     "--command-column", "u", "--units", "$\\mum$"]) == 0
+    assert (tmp_path / "out" / "free_run.png").stat().st_size > 1000

@@ -515,3 +515,27 @@ def test_fuzzed_files_load_or_raise_model_file_error(valid_files, data):
         peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
     assert peak < 64 * 2**20, peak
+
+
+def test_a_save_writes_through_a_link_and_refuses_a_device(frame_model, tmp_path):
+    import os
+
+    target = tmp_path / "models" / "model.json"
+    target.parent.mkdir()
+    link = tmp_path / "current.json"
+    os.symlink(target, link)
+    save_model(frame_model[0], link)
+    assert os.path.islink(link) and target.is_file()
+    assert load_model(target).expression_ == frame_model[0].expression_
+    with pytest.raises(ValueError, match="is not a regular file"):
+        save_model(frame_model[0], "/dev/null")
+    assert not os.path.isfile("/dev/null")  # still the device
+    with pytest.raises(ValueError, match="is not a regular file"):
+        save_model(frame_model[0], tmp_path)
+
+
+def test_a_loading_error_names_the_file(frame_model, tmp_path):
+    path = tmp_path / "model.json"
+    path.write_text(to_json(frame_model[0]).replace('"sse"', '"mse"', 1))
+    with pytest.raises(ModelFileError, match=re.escape(f"{path}: The model file's checksum")):
+        load_model(path)

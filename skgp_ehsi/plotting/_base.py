@@ -40,12 +40,17 @@ def new_axes(ax: Any, n: int = 1, *, figsize: tuple[float, float] | None = None)
 
 def with_unit(text: str, unit: str | None) -> str:
     """``"position [rad]"``, or the bare text when the unit is not known."""
-    return f"{text} [{unit}]" if unit else text
+    return _literal(f"{text} [{unit}]" if unit else text)
 
 
 def amount(value: float, unit: str | None) -> str:
     """``"0.012 rad"``, or the bare number when the unit is not known."""
-    return f"{value:.3g} {unit}" if unit else f"{value:.3g}"
+    return _literal(f"{value:.3g} {unit}" if unit else f"{value:.3g}")
+
+
+def _literal(text: str) -> str:
+    # A user's name or unit is text, never matplotlib mathtext: "$" is escaped.
+    return text.replace("$", r"\$")
 
 
 def metric_label(model: Any) -> str:
