@@ -21,6 +21,7 @@ from ._gp_params import (
     parse_seed_programs,
 )
 from ._identifier_data import (
+    PERIOD_RTOL,
     check_initial_output,
     free_run,
     is_record_call,
@@ -346,7 +347,14 @@ engine, random_state, verbose
                     f"record {k} is too short: {self.max_lag_} lag(s) need at least "
                     f"{self.max_lag_ + 2} samples, got n_samples={u.shape[0]}."
                 )
-        self.sampling_period_ = float(self.sampling_period or records.sampling_period or 1.0)
+        stamped = records.sampling_period
+        if (self.sampling_period and stamped
+                and abs(stamped - self.sampling_period) > PERIOD_RTOL * self.sampling_period):
+            raise ValueError(
+                f"sampling_period={self.sampling_period:g} contradicts the records' time "
+                f"stamps, {stamped:g} s apart; drop one of the two or resample the records."
+            )
+        self.sampling_period_ = float(self.sampling_period or stamped or 1.0)
         layout = self._layout()
         all_names = self._regressor_names()
         config = build_config(self.get_params(deep=False), layout.n_features)

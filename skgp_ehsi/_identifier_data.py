@@ -37,7 +37,7 @@ __all__ = [
 ]
 
 # Sampling periods of records fitted together may differ by rounding of their time stamps only.
-_PERIOD_RTOL = 1e-2
+PERIOD_RTOL = 1e-2
 
 
 @dataclass
@@ -58,7 +58,8 @@ def is_record_list(X) -> bool:
     )
 
 
-def _record_columns(estimator):
+def record_columns(estimator):
+    """The input, output and speed columns an estimator's settings name in its records."""
     inputs = list(estimator.inputs) if estimator.inputs is not None else ["command"]
     outputs = estimator.outputs if estimator.outputs is not None else ["position"]
     outputs = [outputs] if isinstance(outputs, str) else list(outputs)
@@ -82,7 +83,7 @@ def _record_columns(estimator):
 
 
 def _read_frames(estimator, frames, *, reset: bool, need_outputs: bool) -> Records:
-    inputs, outputs, speeds = _record_columns(estimator)
+    inputs, outputs, speeds = record_columns(estimator)
     measured = estimator.speed == "measured"
     periods, u_list, y_list, v_list = [], [], [], []
     has_outputs = all(set(outputs) <= set(f.columns) for f in frames)
@@ -108,7 +109,7 @@ def _read_frames(estimator, frames, *, reset: bool, need_outputs: bool) -> Recor
         if time is not None and len(frame) > 1:
             periods.append(infer_sampling_period(checked[time].to_numpy(), name=f"{name}: time"))
             fitted = getattr(estimator, "sampling_period_", None)
-            if not reset and fitted and abs(periods[-1] - fitted) > _PERIOD_RTOL * fitted:
+            if not reset and fitted and abs(periods[-1] - fitted) > PERIOD_RTOL * fitted:
                 raise ValueError(
                     f"{name} is sampled every {periods[-1]:g} s, but the model was fitted at "
                     f"{fitted:g} s: its lags and derivatives would mean other times. Resample "
@@ -129,7 +130,7 @@ def _read_frames(estimator, frames, *, reset: bool, need_outputs: bool) -> Recor
                 v_list.append(checked[speeds].to_numpy() if not absent else None)
     period = periods[0] if periods else None
     for p in periods[1:]:
-        if abs(p - period) > _PERIOD_RTOL * period:
+        if abs(p - period) > PERIOD_RTOL * period:
             raise ValueError(
                 f"the records are sampled at different periods ({period:g} s and {p:g} s); "
                 "resample them to one rate first."

@@ -36,8 +36,11 @@ class ColumnMap:
 
 
 def _read_csv(path: Path) -> pd.DataFrame:
-    if not path.is_file():
+    if not path.exists():
         raise ValueError(f"{path}: no such file.")
+    if not path.is_file():
+        raise ValueError(f"{path} is not a regular file (a folder, a device or a pipe); give "
+                         "the CSV file itself.")
     try:
         with open(path, newline="", encoding="utf-8") as stream:
             header = next(csv.reader(stream), [])
@@ -62,6 +65,12 @@ def _standard_record(frame: pd.DataFrame, columns: ColumnMap, name: str) -> pd.D
         # A speed column named on purpose but absent is a typo, not a request to derive it.
         raise ValueError(f"{name} has no speed column {columns.speed!r}; available columns: "
                          f"{', '.join(repr(c) for c in frame.columns)}.")
+    if columns.time is not None and columns.time not in frame.columns:
+        raise ValueError(
+            f"{name} has no time column {columns.time!r}; name it with --time-column, or give "
+            "--time-column none --sampling-period SECONDS. Its columns: "
+            f"{', '.join(repr(c) for c in frame.columns)}."
+        )
     checked = validate_record(
         frame,
         required_columns=required + ([columns.speed] if has_speed else []),

@@ -175,6 +175,13 @@ def _print_summary(result: ExperimentResult, stream, quantity: str, unit: str | 
 
 
 def _check_options(args: argparse.Namespace) -> None:
+    if args.seed < 0:
+        raise ValueError(f"--seed must be a non-negative integer, got {args.seed}.")
+    if args.n_jobs == 0:
+        raise ValueError("--n-jobs must be a number of workers (1, 2, ...) or -1 for all "
+                         "cores (-2 for all but one, ...), not 0.")
+    if args.population < 2:
+        raise ValueError(f"--population must be at least 2, got {args.population}.")
     for name in ("sampling_period", "speed_time_constant"):
         value = getattr(args, name)
         if value is not None and not (math.isfinite(value) and value > 0):
@@ -273,6 +280,9 @@ def _main(argv: Sequence[str] | None) -> int:
     if interrupted:
         print("skgp-ehsi: the search was interrupted; writing the results of the best models "
               "found so far.", file=out, flush=True)
+    # The names as the equations write them (cleaned), beside the columns they come from.
+    source["columns"] = source.pop("variable_names")
+    source["variable_names"] = list(result.variable_names)
     _print_summary(result, out, source["quantity"], source["unit"])
     figures = not args.no_figures
     if figures:

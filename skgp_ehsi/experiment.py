@@ -361,10 +361,11 @@ def run_experiment(
         and ``refine_max_nfev`` off too, the candidates are the GP's programs as it found
         them, the paper's procedure (``skgp-ehsi --paper``).
     variable_names : sequence of 3 str, default=("x1", "x2", "x3")
-        How the reported equations name the position, the speed and the command (the CLI
-        passes the columns of a user's files); the search itself always works on
-        ``x1, x2, x3``. Names that are not identifiers are cleaned as ``GPRegressor`` cleans
-        column names.
+        How the reported equations and the search's own tables name the position, the speed
+        and the command (the CLI passes the columns of a user's files). Names that are not
+        identifiers are cleaned as ``GPRegressor`` cleans column names; the cleaned names are
+        ``ExperimentResult.variable_names``. An ``estimator`` given with ``seed_programs``
+        writes them in these names.
 
     Returns
     -------
@@ -425,19 +426,22 @@ def run_experiment(
         else GPRegressor(n_runs=4, random_state=0, **MAIN_JOB_SETTINGS)
     )
     seeds = prior_knowledge_seeds(X_train, increment_train) if prior_knowledge else []
+    seed_set = FunctionSet.from_names(FUNCTION_SET)
     available = {f if isinstance(f, str) else f.name for f in estimator.function_set}
     # The seeds join the population only when its function set can express them (they use
-    # add, mul and tanh); they are candidates below in any case.
+    # add, mul and tanh); they are candidates below in any case. The search sees the
+    # variables by their reported names, so that its own tables (runs_, pareto_front_) use
+    # them too; the seeds are written in those names.
     if seeds and {"add", "mul", "tanh"} <= available:
-        estimator.set_params(seed_programs=[*(estimator.seed_programs or ()), *seeds])
-    estimator.fit(pd.DataFrame(X_train, columns=list(FEATURE_NAMES)), increment_train)
+        named = [parse(text, list(FEATURE_NAMES), seed_set).to_infix(names) for text in seeds]
+        estimator.set_params(seed_programs=[*(estimator.seed_programs or ()), *named])
+    estimator.fit(pd.DataFrame(X_train, columns=names), increment_train)
 
     found = candidate_programs(estimator, max_candidates, max_candidate_size)
     # The seeds compete too. One-step constant fitting tends to drive a seed's friction slope
     # k to a sign function (k ~ 1e4), where the output-error fit has no gradient left to
     # bring it back; the seed as written, from the one-step least-squares start, does not
     # have that problem. Which of them wins is decided on the held-out tail like the rest.
-    seed_set = FunctionSet.from_names(FUNCTION_SET)
     origin_of: dict[Program, str] = dict(found)
     for text, origin in zip(seeds, SEED_NAMES[: len(seeds)], strict=True):
         # A seed that survived in a run's front unchanged is still the seed (every run had it).
@@ -467,8 +471,9 @@ def run_experiment(
                                     estimator) from None
     scored = [(score, program.size, program) for score, program in fits]
     order = select_order([(score, size) for score, size, _ in scored])
+    # The runs made: an interrupted fit may have fewer than n_runs.
     stability = choice_stability([(score, size) for score, size, _ in scored], origins,
-                                 estimator.n_runs)
+                                 len(estimator.runs_))
     table = pd.DataFrame(
         [
             {"holdout_free_run_rms": scored[i][0].rms,

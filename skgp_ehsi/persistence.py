@@ -31,6 +31,7 @@ import numpy as np
 
 from ._gp_params import build_config
 from ._identifier import GPSystemIdentifier
+from ._identifier_data import record_columns
 from ._model_file import (
     FORMAT_NAME,
     FORMAT_VERSION,
@@ -53,6 +54,15 @@ from .gp.program import CONSTANT, Program
 
 __all__ = ["FORMAT_VERSION", "ModelFileError", "from_json", "load_model", "save_model", "to_json"]
 
+_PAYLOAD_KEYS = {"estimator", "versions", "settings", "model"}
+_SHARED_KEYS = {"feature_names_in", "n_features_in", "best_error", "n_generations",
+                "stop_reason"}
+_REGRESSOR_KEYS = _SHARED_KEYS | {"expression", "constants", "function_set",
+                                  "unscaled_expression", "unscaled_function_set", "intercept",
+                                  "slope", "expression_names"}
+_IDENTIFIER_KEYS = _SHARED_KEYS | {"expressions", "function_sets", "regressor_names",
+                                   "n_outputs", "max_lag", "sampling_period", "band",
+                                   "record_mode", "one_dimensional"}
 # Parameters whose default is a tuple: JSON has only lists, so they are turned back on load.
 _TUPLE_PARAMETERS = ("function_set", "init_depth", "const_range")
 _ESTIMATORS = {"GPRegressor": GPRegressor, "GPSystemIdentifier": GPSystemIdentifier}
@@ -274,6 +284,10 @@ def _from_payload(payload: dict) -> GPRegressor | GPSystemIdentifier:
     unknown = sorted(set(settings) - set(_ESTIMATORS[kind]().get_params()))
     if unknown:
         raise ModelFileError(f"The model file has unknown settings {unknown}.")
+    expected_keys = _IDENTIFIER_KEYS if kind == "GPSystemIdentifier" else _REGRESSOR_KEYS
+    unknown_keys = sorted(set(model) - expected_keys) + sorted(set(payload) - _PAYLOAD_KEYS)
+    if unknown_keys:
+        raise ModelFileError(f"The model file has unknown fields {unknown_keys}.")
     n_features = require(model, "n_features_in", int, "model ")
     if not 1 <= n_features <= MAX_DIMENSION:
         raise ModelFileError(f"The model file's n_features_in {n_features} is out of range.")
@@ -319,6 +333,8 @@ def _set_run_attributes(estimator, model: dict, n_features: int, feature_names) 
     """The fitted attributes both estimators share: the run's record and the input names."""
     estimator.best_error_ = require(model, "best_error", float, "model ")
     estimator.n_generations_ = require(model, "n_generations", int, "model ")
+    if estimator.n_generations_ < 0 or not estimator.best_error_ >= 0:
+        raise ModelFileError("The model file's n_generations or best_error is negative.")
     estimator.stop_reason_ = require(model, "stop_reason", str, "model ")
     estimator.n_features_in_ = n_features
     if feature_names is not None:
@@ -345,6 +361,8 @@ def _load_identifier(estimator: GPSystemIdentifier, model: dict, settings: dict,
                                           strict=True)
     ]
     feature_names = feature_names_in(model, n_features)
+    if max(settings["output_lags"], settings["input_lags"]) > MAX_DIMENSION:
+        raise ModelFileError(f"The model file's lags exceed {MAX_DIMENSION}.")
     max_lag = require(model, "max_lag", int, "model ")
     if max_lag != max(settings["output_lags"], settings["input_lags"]):
         raise ModelFileError(
@@ -367,6 +385,11 @@ def _load_identifier(estimator: GPSystemIdentifier, model: dict, settings: dict,
         raise ModelFileError("The model file says one-dimensional output with "
                              f"{n_outputs} outputs.")
     _set_run_attributes(estimator, model, n_features, feature_names)
+    if estimator._record_mode:
+        try:  # what fit refuses: an output or speed column among the inputs (a leak)
+            record_columns(estimator)
+        except ValueError as exc:
+            raise ModelFileError(f"The model file's settings are refused: {exc}") from None
     # The layout the settings define must be the programs' own: lags, derivatives (the speed
     # setting), inputs and outputs all show in the regressor names.
     expected = estimator._regressor_names()

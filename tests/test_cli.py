@@ -84,8 +84,14 @@ def test_user_csv_with_derived_speed(tmp_path):
         assert model["equation"].startswith("angle + ("), model["equation"]
         assert not re.search(r"\bx[123]\b", model["equation"]), model["equation"]
     assert document["data"]["unit"] is None
+    assert document["data"]["variable_names"] == ["angle", "speed", "u"]
     assert set(pd.read_csv(tmp_path / "out" / "candidates.csv")["equation"].str[:9]) == {
         "angle + ("}
+    # The search's own tables use the names too.
+    for table in ("runs.csv", "pareto_front.csv"):
+        expressions = pd.read_csv(tmp_path / "out" / table)["expression"]
+        assert not expressions.str.contains(r"\bx[123]\b").any(), (table, expressions[:3])
+    assert all(not re.search(r"\bx[123]\b", run["expression"]) for run in document["runs"])
 
 
 def test_user_figures_show_no_invented_unit(tmp_path, monkeypatch):
@@ -404,3 +410,22 @@ def test_a_unit_with_mathtext_characters_is_shown_as_written(tmp_path):
                      str(tmp_path / "train.csv"), "--position-column", "angle",
                      "--command-column", "u", "--units", "$\\mum$"]) == 0
     assert (tmp_path / "out" / "free_run.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize(("option", "value", "message"), [
+    ("--seed", "-1", "--seed must be a non-negative integer"),
+    ("--n-jobs", "0", "--n-jobs must be a number of workers"),
+    ("--population", "1", "--population must be at least 2"),
+])
+def test_option_values_are_named_before_the_fit(tmp_path, capsys, option, value, message):
+    assert message in _fails_before_the_fit(tmp_path, capsys, option, value)
+
+
+def test_a_folder_as_train_file_and_a_missing_time_column_are_named(tmp_path, capsys):
+    (tmp_path / "folder.csv").mkdir()
+    error = _fails_before_the_fit(tmp_path, capsys, "--train", str(tmp_path / "folder.csv"))
+    assert "is not a regular file" in error
+    frame = load_actuator_records()["train"].iloc[:300].rename(columns={"time": "t"})
+    frame.to_csv(tmp_path / "train.csv", index=False)
+    error = _fails_before_the_fit(tmp_path, capsys, "--train", str(tmp_path / "train.csv"))
+    assert "has no time column 'time'; name it with --time-column" in error

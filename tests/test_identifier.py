@@ -266,3 +266,10 @@ def test_predict_refuses_a_record_sampled_at_another_rate():
         model.predict(slower)
     with pytest.raises(ValueError, match=re.escape("sampled every 0.02 s")):
         model.score(slower)
+
+
+def test_a_sampling_period_that_contradicts_the_time_stamps_is_refused():
+    record = load_actuator_records()["train"].iloc[:200]
+    with pytest.raises(ValueError, match=re.escape("sampling_period=0.02 contradicts the "
+                                                   "records' time stamps, 0.01 s apart")):
+        GPSystemIdentifier(sampling_period=0.02, **SMALL).fit(record)

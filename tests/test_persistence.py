@@ -539,3 +539,16 @@ def test_a_loading_error_names_the_file(frame_model, tmp_path):
     path.write_text(to_json(frame_model[0]).replace('"sse"', '"mse"', 1))
     with pytest.raises(ModelFileError, match=re.escape(f"{path}: The model file's checksum")):
         load_model(path)
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda p: p["settings"].update(output_lags=10**6), "lags exceed"),
+    (lambda p: p["settings"].update(inputs=["position"]), "include the output or speed"),
+    (lambda p: p["model"].update(n_generations=-5), "negative"),
+    (lambda p: p["model"].update(comment="hello"), r"unknown fields \['comment'\]"),
+    (lambda p: p.update(extra=1), r"unknown fields \['extra'\]"),
+], ids=["huge lags", "leaking inputs", "negative generations", "model field", "payload field"])
+def test_identifier_files_are_held_to_what_fit_accepts(identifier_model, edit, message):
+    model, _ = identifier_model
+    with pytest.raises(ModelFileError, match=message):
+        from_json(_resigned(to_json(model), edit))
