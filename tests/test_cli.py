@@ -18,6 +18,16 @@ def run(tmp_path, *args):
     return cli.main([*SHORT, "--output", str(tmp_path / "out"), *args])
 
 
+def run_small(tmp_path, *args, output=None):
+    """The main job on a 600-row CSV (split 60/20/20): seconds, for the tests of what the job
+    writes rather than of what it finds."""
+    train = tmp_path / "small_train.csv"
+    if not train.exists():
+        load_actuator_records()["train"].iloc[:600].to_csv(train, index=False)
+    return cli.main([*SHORT, "--output", str(output or tmp_path / "out"), "--train", str(train),
+                     "--speed-time-constant", "0.02", *args])
+
+
 def test_help_explains_every_option(capsys):
     with pytest.raises(SystemExit) as exit_info:
         cli.main(["--help"])
@@ -55,8 +65,9 @@ def test_bundled_run_writes_the_documented_results(tmp_path, capsys):
 
 
 def test_same_seed_same_results(tmp_path):
-    run(tmp_path / "a", "--seed", "3")
-    run(tmp_path / "b", "--seed", "3")
+    for name in ("a", "b"):
+        (tmp_path / name).mkdir()
+        run_small(tmp_path / name, "--seed", "3")
     first = json.loads((tmp_path / "a" / "out" / "results.json").read_text())
     second = json.loads((tmp_path / "b" / "out" / "results.json").read_text())
     assert first["models"] == second["models"]
@@ -265,7 +276,7 @@ def test_ctrl_c_while_refitting_writes_the_search_and_stops_at_once(tmp_path, mo
         raise KeyboardInterrupt
 
     monkeypatch.setattr(experiment, "refine_candidate", interrupt)
-    assert run(tmp_path) == 130
+    assert run_small(tmp_path) == 130
     error = capsys.readouterr().err
     assert "interrupted while refitting the candidates to their free-run error" in error
     assert "first generation" not in error
@@ -293,7 +304,7 @@ def test_a_write_that_fails_leaves_the_old_results_untouched(tmp_path, monkeypat
         raise problem
 
     monkeypatch.setattr(cli, "write_results", failing)
-    status = run(tmp_path)
+    status = run_small(tmp_path)
     assert status == (130 if problem is KeyboardInterrupt else 2)
     assert "is as it was" in capsys.readouterr().err
     assert sorted(p.name for p in out.iterdir()) == ["results.json"]
@@ -354,7 +365,7 @@ def test_an_output_through_a_link_to_another_filesystem(tmp_path):
     elsewhere = Path(tempfile.mkdtemp(dir="/dev/shm" if os.path.isdir("/dev/shm") else None))
     try:
         os.symlink(elsewhere, tmp_path / "link")
-        assert cli.main([*SHORT, "--output", str(tmp_path / "link")]) == 0
+        assert run_small(tmp_path, output=tmp_path / "link") == 0
         assert (elsewhere / "results.json").is_file()
         assert not [p for p in elsewhere.iterdir() if p.name.startswith(".skgp-ehsi-")]
     finally:
@@ -366,7 +377,7 @@ def test_a_new_run_leaves_no_result_of_an_earlier_one(tmp_path):
     out.mkdir()
     (out / "free_run.png").write_bytes(b"an earlier run's figure")
     (out / "notes.txt").write_text("the user's own file")
-    assert run(tmp_path) == 0  # --no-figures
+    assert run_small(tmp_path) == 0  # --no-figures
     assert not (out / "free_run.png").exists()
     assert (out / "notes.txt").read_text() == "the user's own file"
 
@@ -378,7 +389,7 @@ def test_a_writable_output_in_a_read_only_folder(tmp_path):
     (parent / "out").mkdir(parents=True)
     os.chmod(parent, 0o555)
     try:
-        assert cli.main([*SHORT, "--output", str(parent / "out")]) == 0
+        assert run_small(tmp_path, output=parent / "out") == 0
         assert (parent / "out" / "results.json").is_file()
     finally:
         os.chmod(parent, 0o755)
@@ -389,7 +400,7 @@ def test_a_new_output_folder_gets_the_usual_permissions(tmp_path):
 
     umask = os.umask(0o022)
     try:
-        assert run(tmp_path) == 0
+        assert run_small(tmp_path) == 0
     finally:
         os.umask(umask)
     assert oct(os.stat(tmp_path / "out").st_mode & 0o777) == oct(0o755)
