@@ -8,6 +8,7 @@ preferring the smaller of two that score alike. See :func:`skgp_ehsi.experiment.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +35,7 @@ __all__ = [
     "refine_candidate",
     "refinement_problem",
     "select_order",
+    "stability_sentence",
     "with_linear_terms",
 ]
 
@@ -273,3 +275,15 @@ def choice_stability(
             agreeing += subset[select_order([scored[i] for i in subset])[0]] == pick
     return {"pick_origin": origins[pick], "near_ties": int(near_ties),
             "runs_agreeing": int(agreeing), "n_runs": int(n_runs)}
+
+
+def stability_sentence(stability: Mapping) -> str:
+    """How firmly GP 1 was chosen, in words (:attr:`ExperimentResult.stability`)."""
+    ties = stability["near_ties"]
+    tie_text = ("no other candidate comes within one standard error of its held-out error"
+                if ties <= 1 else
+                f"{ties - 1} other candidate(s) come within one standard error of its held-out "
+                "error, so the held-out tail cannot tell them apart (GP 1 is the smallest)")
+    return (f"How firm the choice is: GP 1 comes from {stability['pick_origin']}; {tie_text}; "
+            f"{stability['runs_agreeing']} of {stability['n_runs']} GP runs, each alone with "
+            "the seeds, would have chosen the same GP 1.")

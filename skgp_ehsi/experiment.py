@@ -42,6 +42,7 @@ from ._candidates import (
     refine_candidate,
     refinement_problem,
     select_order,
+    stability_sentence,
     with_linear_terms,
 )
 from ._refine import refine_program
@@ -510,14 +511,3 @@ def compare_table(result: ExperimentResult, kinds: Sequence[str] = ("one_step_rm
     order = [report.name for report in result.models]
     return frame.reindex(order)[[(k, r) for k in kinds for r in result.records]]
 
-
-def stability_sentence(stability: Mapping[str, Any]) -> str:
-    """How firmly GP 1 was chosen, in words (:attr:`ExperimentResult.stability`)."""
-    ties = stability["near_ties"]
-    tie_text = ("no other candidate comes within one standard error of its held-out error"
-                if ties <= 1 else
-                f"{ties - 1} other candidate(s) come within one standard error of its held-out "
-                "error, so the held-out tail cannot tell them apart (GP 1 is the smallest)")
-    return (f"How firm the choice is: GP 1 comes from {stability['pick_origin']}; {tie_text}; "
-            f"{stability['runs_agreeing']} of {stability['n_runs']} GP runs, each alone with "
-            "the seeds, would have chosen the same GP 1.")
