@@ -135,8 +135,20 @@ def read_user_records(paths: dict[str, Path], columns: ColumnMap) -> dict[str, p
     """
     records = {}
     periods = {}
+    frames = {name: _read_csv(Path(path)) for name, path in paths.items()}
+    if columns.speed is not None:
+        with_speed = [str(paths[n]) for n, frame in frames.items() if columns.speed in frame]
+        without = [str(paths[n]) for n, frame in frames.items() if columns.speed not in frame]
+        if with_speed and without:
+            # Measured in some records, derived in others: the model would be fitted and
+            # scored on two different signals.
+            raise ValueError(
+                f"{', '.join(with_speed)} {'has' if len(with_speed) == 1 else 'have'} a speed "
+                f"column {columns.speed!r} and {', '.join(without)} not; give it in every file "
+                "or in none (then it is derived from the position in all of them)."
+            )
     for name, path in paths.items():
-        record = _standard_record(_read_csv(Path(path)), columns, str(path))
+        record = _standard_record(frames[name], columns, str(path))
         records[name] = record
         periods[name] = float(record["time"].iloc[1] - record["time"].iloc[0])
     first = next(iter(periods.values()))

@@ -47,6 +47,16 @@ def test_the_identifier_shows_the_same_bar(capsys):
     assert final.startswith("GP fit") and "8/8" in final, final
 
 
+def test_the_identifiers_table_has_a_row_for_every_generation(capsys):
+    u = np.sin(np.arange(120) / 7.0)
+    y = np.convolve(u, [0.0, 0.4, 0.2])[:120]
+    GPSystemIdentifier(speed=None, population_size=20, generations=5, switch_generation=2,
+                       horizon=10, random_state=0, verbose=1).fit(u[:, None], y)
+    rows = [line.split() for line in capsys.readouterr().out.splitlines()
+            if re.match(r"\s*0\s+\d+\s", line)]
+    assert [int(row[1]) for row in rows] == [0, 1, 2, 3, 4]  # the switch generation (2) too
+
+
 def test_bar_positions_follow_runs_and_early_stops():
     stream = io.StringIO()
     bar = ProgressBar(n_runs=2, generations=5, stream=stream)

@@ -109,3 +109,12 @@ def test_split_gives_three_records_each_from_time_zero(tmp_path):
     np.testing.assert_array_equal(parts["validation_2"]["position"], record["position"][400:])
     with pytest.raises(ValueError, match="at least 100 rows"):
         split_record(record.iloc[:50])
+
+
+def test_a_speed_column_in_some_files_only_is_refused(tmp_path):
+    write_record(tmp_path / "a.csv")
+    write_record(tmp_path / "b.csv").drop(columns="rate").to_csv(tmp_path / "b.csv", index=False)
+    columns = ColumnMap(command="u", position="angle", speed="rate", time="t")
+    with pytest.raises(ValueError, match=r"a\.csv has a speed column 'rate' and .*b\.csv not"):
+        read_user_records({"train": tmp_path / "a.csv", "validation_1": tmp_path / "b.csv"},
+                          columns)

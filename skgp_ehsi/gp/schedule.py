@@ -128,6 +128,10 @@ def run_with_switch(
     scorer_jobs = n_jobs if n_runs == 1 else 1
     scorer = factory(data, config.score_settings, scorer_jobs)
     states = [_switched(state, scorer, fitness_name) for state in states]
+    if callback_factory is not None:
+        # The re-scored generation at the switch is a generation of the run: report it.
+        for k, state in enumerate(states):
+            callback_factory(k)(state)
     return run_independent(
         config, data, seed, n_runs, seeds=seeds, states=states, n_jobs=n_jobs,
         callback_factory=callback_factory, scorer_factory=factory,
