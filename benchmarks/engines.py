@@ -5,6 +5,8 @@ Two measurements, both on one core (BLAS at one thread, ``n_jobs=1``), CPU secon
 - scoring: :func:`skgp_ehsi.gp.parallel.score_batch` on the same population of 500 random
   programs (ramped half-and-half, depths 3-6) on 2,000 samples, for an add/sub/mul library and
   for add/sub/mul/div/tanh; the fastest of 5 calls after a warm-up, in node-samples per second;
+- identifier: ``GPSystemIdentifier`` at the test suite's actuator settings, seeds 0-2, with
+  each engine (the compiled one runs the whole simulation loop compiled);
 - fits: ``GPRegressor`` at the throughput family's settings (population 500, 30 generations,
   2,000 samples, add/sub/mul/div/tanh, ``const_optimization_share=0``) on two targets over
   ``random_state`` 0-4 with each engine: CPU seconds and test R² per seed (the engines evolve
@@ -101,6 +103,33 @@ def fits(seeds=range(5)) -> list[dict]:
     return rows
 
 
+#: GPSystemIdentifier as tests/test_identifier.py fits the bundled actuator (multiple shooting
+#: over 10-step segments after 5 one-step generations).
+IDENTIFIER = dict(speed="derived", speed_time_constant=0.02, function_set=("add", "sub", "mul",
+                  "tanh"), init_depth=(2, 4), population_size=150, generations=25, horizon=10,
+                  switch_generation=5, n_jobs=1)
+
+
+def identifier_fits(seeds=range(3)) -> list[dict]:
+    from skgp_ehsi import GPSystemIdentifier
+    from skgp_ehsi.datasets import load_actuator_records
+
+    records = load_actuator_records()
+    # Warm-up: the compiled simulation loop is built (or read from numba's cache) once.
+    GPSystemIdentifier(engine="compiled", **(IDENTIFIER | {"population_size": 10,
+                       "generations": 2, "switch_generation": 1})).fit(records["train"][:200])
+    rows = []
+    for engine in ENGINES:
+        for seed in seeds:
+            model = GPSystemIdentifier(engine=engine, random_state=seed, **IDENTIFIER)
+            started = time.process_time()
+            model.fit(records["train"])
+            rows.append({"engine": engine, "seed": seed,
+                         "cpu_s": time.process_time() - started,
+                         "validation_1_r2": model.score(records["validation_1"])})
+    return rows
+
+
 def first_fit_latency() -> float:
     """Seconds of a tiny compiled fit in a fresh interpreter (numba's cache warm or not)."""
     import subprocess
@@ -126,6 +155,7 @@ def main(argv=None) -> None:
     latency = first_fit_latency()
     score_rows = pd.DataFrame(scoring(1 if args.quick else 5))
     fit_rows = pd.DataFrame(fits(range(1) if args.quick else range(5)))
+    identifier_rows = pd.DataFrame(identifier_fits(range(1) if args.quick else range(3)))
     summary = fit_rows.groupby(["target", "engine"]).agg(
         cpu_s_median=("cpu_s", "median"), cpu_s_min=("cpu_s", "min"),
         cpu_s_max=("cpu_s", "max"), test_r2_median=("test_r2", "median"),
@@ -142,6 +172,8 @@ def main(argv=None) -> None:
         md_table(score_rows), "",
         "## Fits, seeds 0-4: median and range", "", md_table(summary), "",
         "## Fits, per seed", "", md_table(fit_rows), "",
+        "## GPSystemIdentifier on the bundled actuator (the test suite's settings), seeds 0-2",
+        "", md_table(identifier_rows), "",
     ]
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "engines.md").write_text("\n".join(lines))

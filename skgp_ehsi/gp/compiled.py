@@ -19,13 +19,14 @@ Programs with a custom primitive are left to the numpy engine by the caller
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from .primitives import BUILTIN_PRIMITIVES, EXP_CLIP, PROTECTION_THRESHOLD, FunctionSet
 from .program import Program
 
-__all__ = ["CompiledEvaluator", "compilable", "is_available"]
+__all__ = ["CompiledEvaluator", "compilable", "is_available", "simulate_segments"]
 
 # Operation codes of the compiled interpreter; leaves are CONSTANT (-1) and features -(i + 2),
 # as in a program's own codes.
@@ -57,12 +58,16 @@ def _opcode_table(function_set: FunctionSet) -> np.ndarray:
 _KERNEL = None
 
 
-def _kernel():
-    """The compiled evaluation loop, built (or loaded from numba's cache) on first use."""
+def _kernels():
+    """The compiled loops (evaluation, simulation), built or loaded from numba's cache once."""
     global _KERNEL
     if _KERNEL is None:
         _KERNEL = _build_kernel()
     return _KERNEL
+
+
+def _kernel():
+    return _kernels()[0]
 
 
 # tanh in arithmetic the compiler vectorises (the C library's is a call per value, about 15 ns
@@ -120,85 +125,147 @@ def _build_kernel():
     threshold, clip, lanes = PROTECTION_THRESHOLD, EXP_CLIP, _LANES
     add, sub, mul, div, inv, neg, square, sqrt, log, exp, sin, cos, tanh, _ = range(14)  # abs last
 
+    @njit(inline="always", nogil=True, error_model="numpy")
+    def run(ops, constants, begin, end, rows, first, n, stack):  # pragma: no cover - compiled
+        """One program (codes ``begin:end``) on samples ``first:first + n``; the result is
+        left in ``stack[0, :n]``."""
+        top = 0
+        for i in range(end - 1, begin - 1, -1):
+            op = ops[i]
+            if op == -1:
+                value = constants[i]
+                for k in range(n):
+                    stack[top, k] = value
+                top += 1
+                continue
+            if op < -1:
+                feature = -op - 2
+                for k in range(n):
+                    stack[top, k] = rows[feature, first + k]
+                top += 1
+                continue
+            if op <= div:
+                # Binary: the first argument is on top, the second below it.
+                a, b = top - 1, top - 2
+                if op == add:
+                    for k in range(n):
+                        stack[b, k] = stack[a, k] + stack[b, k]
+                elif op == sub:
+                    for k in range(n):
+                        stack[b, k] = stack[a, k] - stack[b, k]
+                elif op == mul:
+                    for k in range(n):
+                        stack[b, k] = stack[a, k] * stack[b, k]
+                else:
+                    for k in range(n):
+                        d = stack[b, k]
+                        # "not |d| >= threshold": NaN counts as unsafe, as in numpy's
+                        stack[b, k] = stack[a, k] / d if abs(d) >= threshold else 1.0
+                top -= 1
+                continue
+            a = top - 1
+            if op == inv:
+                for k in range(n):
+                    d = stack[a, k]
+                    stack[a, k] = 1.0 / d if abs(d) >= threshold else 1.0
+            elif op == neg:
+                for k in range(n):
+                    stack[a, k] = -stack[a, k]
+            elif op == square:
+                for k in range(n):
+                    stack[a, k] = stack[a, k] * stack[a, k]
+            elif op == sqrt:
+                for k in range(n):
+                    stack[a, k] = np.sqrt(abs(stack[a, k]))
+            elif op == log:
+                for k in range(n):
+                    m = abs(stack[a, k])
+                    stack[a, k] = np.log(m) if m >= threshold else 0.0
+            elif op == exp:
+                for k in range(n):
+                    x = stack[a, k]
+                    # "x > clip" keeps NaN, as np.minimum does.
+                    stack[a, k] = np.exp(clip if x > clip else x)
+            elif op == sin:
+                for k in range(n):
+                    stack[a, k] = np.sin(stack[a, k])
+            elif op == cos:
+                for k in range(n):
+                    stack[a, k] = np.cos(stack[a, k])
+            elif op == tanh:
+                for k in range(n):
+                    stack[a, k] = _tanh(stack[a, k])
+            else:
+                for k in range(n):
+                    stack[a, k] = abs(stack[a, k])
+
     @njit(cache=True, nogil=True, error_model="numpy")
     def evaluate_block(ops, constants, starts, rows, out, stack):  # pragma: no cover - compiled
         n_samples = rows.shape[1]
         for p in range(starts.size - 1):
             for first in range(0, n_samples, lanes):
                 n = min(lanes, n_samples - first)
-                top = 0
-                for i in range(starts[p + 1] - 1, starts[p] - 1, -1):
-                    op = ops[i]
-                    if op == -1:
-                        value = constants[i]
-                        for k in range(n):
-                            stack[top, k] = value
-                        top += 1
-                        continue
-                    if op < -1:
-                        feature = -op - 2
-                        for k in range(n):
-                            stack[top, k] = rows[feature, first + k]
-                        top += 1
-                        continue
-                    if op <= div:
-                        # Binary: the first argument is on top, the second below it.
-                        a, b = top - 1, top - 2
-                        if op == add:
-                            for k in range(n):
-                                stack[b, k] = stack[a, k] + stack[b, k]
-                        elif op == sub:
-                            for k in range(n):
-                                stack[b, k] = stack[a, k] - stack[b, k]
-                        elif op == mul:
-                            for k in range(n):
-                                stack[b, k] = stack[a, k] * stack[b, k]
-                        else:
-                            for k in range(n):
-                                d = stack[b, k]
-                                # "not |d| >= threshold": NaN counts as unsafe, as in numpy's
-                                stack[b, k] = stack[a, k] / d if abs(d) >= threshold else 1.0
-                        top -= 1
-                        continue
-                    a = top - 1
-                    if op == inv:
-                        for k in range(n):
-                            d = stack[a, k]
-                            stack[a, k] = 1.0 / d if abs(d) >= threshold else 1.0
-                    elif op == neg:
-                        for k in range(n):
-                            stack[a, k] = -stack[a, k]
-                    elif op == square:
-                        for k in range(n):
-                            stack[a, k] = stack[a, k] * stack[a, k]
-                    elif op == sqrt:
-                        for k in range(n):
-                            stack[a, k] = np.sqrt(abs(stack[a, k]))
-                    elif op == log:
-                        for k in range(n):
-                            m = abs(stack[a, k])
-                            stack[a, k] = np.log(m) if m >= threshold else 0.0
-                    elif op == exp:
-                        for k in range(n):
-                            x = stack[a, k]
-                            # "x > clip" keeps NaN, as np.minimum does.
-                            stack[a, k] = np.exp(clip if x > clip else x)
-                    elif op == sin:
-                        for k in range(n):
-                            stack[a, k] = np.sin(stack[a, k])
-                    elif op == cos:
-                        for k in range(n):
-                            stack[a, k] = np.cos(stack[a, k])
-                    elif op == tanh:
-                        for k in range(n):
-                            stack[a, k] = _tanh(stack[a, k])
-                    else:
-                        for k in range(n):
-                            stack[a, k] = abs(stack[a, k])
+                run(ops, constants, starts[p], starts[p + 1], rows, first, n, stack)
                 for k in range(n):
                     out[p, first + k] = stack[0, k]
 
-    return evaluate_block
+    @njit(cache=True, nogil=True, error_model="numpy")
+    def simulate_segments(ops, constants, size, intercept, slope, exogenous, y0, y_lags,
+                          derivatives0, active, lower, upper, input_slots, lag_slot,
+                          n_features, increment, dt, alpha, stop, outputs, diverged_at,
+                          stack):  # pragma: no cover - compiled
+        """The stepping loop of :func:`skgp_ehsi.gp.simulation.simulate`, step for step;
+        returns False when ``stop`` and a segment diverged."""
+        horizon, n_segments = active.shape
+        n_derivatives, n_lags = derivatives0.shape[0], y_lags.shape[0]
+        y, lags, derivatives = y0.copy(), y_lags.copy(), derivatives0.copy()
+        alive = np.ones(n_segments, dtype=np.bool_)
+        rows = np.empty((n_features, n_segments))
+        following = np.empty(n_segments)
+        scaled = slope != 1.0 or intercept != 0.0
+        for j in range(horizon):
+            rows[0] = y
+            for d in range(n_derivatives):
+                rows[1 + d] = derivatives[d]
+            for e in range(input_slots.size):
+                rows[input_slots[e]] = exogenous[j, e]
+            for p in range(n_lags):
+                rows[lag_slot + p] = lags[p]
+            for first in range(0, n_segments, lanes):
+                n = min(lanes, n_segments - first)
+                run(ops, constants, 0, size, rows, first, n, stack)
+                for k in range(n):
+                    change = stack[0, k]
+                    if scaled:
+                        change = intercept + slope * change
+                    following[first + k] = y[first + k] + change if increment else change
+            for s in range(n_segments):
+                on = active[j, s] and alive[s]
+                value = following[s]
+                if on and not (value >= lower and value <= upper):  # NaN is out too
+                    if stop:
+                        return False
+                    diverged_at[s] = j
+                    alive[s] = False
+                    on = False
+                if not on:
+                    following[s] = y[s]
+                # Speed from the output, acceleration from the speed: the training filter.
+                old, new = y[s], following[s]
+                for d in range(n_derivatives):
+                    updated = alpha * derivatives[d, s] + (1.0 - alpha) * ((new - old) / dt)
+                    old, new = derivatives[d, s], updated
+                    if on:
+                        derivatives[d, s] = updated
+                for p in range(n_lags - 1, 0, -1):
+                    lags[p, s] = lags[p - 1, s]
+                if n_lags:
+                    lags[0, s] = y[s]
+                y[s] = following[s]
+                outputs[j, s] = following[s] if alive[s] else np.nan
+        return True
+
+    return evaluate_block, simulate_segments
 
 
 class CompiledEvaluator:
@@ -288,3 +355,23 @@ class CompiledEvaluator:
             self._tables[id(function_set)] = table
         return table[1]
 
+
+def simulate_segments(program: Program, intercept: float, slope: float, data: Any,
+                      stop_on_divergence: bool) -> tuple[np.ndarray, np.ndarray] | None:
+    """:func:`skgp_ehsi.gp.simulation.simulate` in one compiled call (its layout's derivative
+    filter must be :func:`~skgp_ehsi.dynamics.derivative.speed_step`'s recursion,
+    ``alpha * v + (1 - alpha) * ((new - old) / dt)``)."""
+    layout = data.layout
+    evaluator = CompiledEvaluator(np.empty((layout.n_features, 1)))
+    ops, constants, _ = evaluator._encode([program])
+    horizon, n_segments = data.active.shape
+    outputs = np.full((horizon, n_segments), np.nan)
+    diverged_at = np.full(n_segments, -1, dtype=np.int64)
+    stack = np.empty((program.depth + 2, _LANES))
+    finished = _kernels()[1](
+        ops, constants, program.size, float(intercept), float(slope), data.exogenous,
+        data.y0, data.y_lags, data.derivatives0, data.active, data.lower, data.upper,
+        np.asarray(layout._input_slots, dtype=np.int64), int(layout._lag_slot),
+        int(layout.n_features), bool(layout.increment), float(layout.sampling_period),
+        float(layout.alpha), bool(stop_on_divergence), outputs, diverged_at, stack)
+    return (outputs, diverged_at) if finished else None

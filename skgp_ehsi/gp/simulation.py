@@ -273,6 +273,10 @@ def simulate(
     instead of one per node), where its function set allows.
     """
     layout = data.layout
+    if engine == "compiled" and _compiled_simulation_applies(program, layout):
+        from .compiled import simulate_segments
+
+        return simulate_segments(program, intercept, slope, data, stop_on_divergence)
     n_derivatives, P, S = layout.n_derivatives, layout.output_lags, data.n_segments
     step_filter = layout.derivative_step
     rows = np.empty((layout.n_features, S))
@@ -315,6 +319,23 @@ def simulate(
             y = following
             outputs[j] = np.where(alive, following, np.nan)
     return outputs, diverged_at
+
+
+def _compiled_simulation_applies(program: Program, layout: SimulationLayout) -> bool:
+    """Can the compiled stepping loop run this: built-in primitives, and a derivative filter
+    that is the filtered backward difference it implements?"""
+    from .compiled import compilable
+
+    if not compilable(program.function_set):
+        return False
+    if not layout.n_derivatives:
+        return True
+    # Checked by what the filter computes, not by its name: the engine does not import the
+    # dynamics module that defines it.
+    v, old, new = np.random.default_rng(0).normal(size=(3, 64))
+    dt, alpha = layout.sampling_period, layout.alpha
+    expected = alpha * v + (1.0 - alpha) * ((new - old) / dt)
+    return bool(np.array_equal(layout.derivative_step(v, old, new, dt, alpha), expected))
 
 
 def _step_evaluator(program: Program, rows: np.ndarray, engine: str):

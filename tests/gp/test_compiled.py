@@ -182,3 +182,55 @@ def test_without_numba_the_engine_is_named_and_auto_falls_back(monkeypatch):
     auto = GPRegressor(population_size=20, generations=2, random_state=0, engine="auto")
     reference = GPRegressor(population_size=20, generations=2, random_state=0)
     assert auto.fit(X, y).expression_ == reference.fit(X, y).expression_
+
+
+# -- the compiled stepping loop -------------------------------------------------------------------
+
+
+def _simulation_problem(output_lags, input_lags, n_derivatives, increment, seed=0):
+    from skgp_ehsi.dynamics import filter_coefficient, speed_step
+    from skgp_ehsi.gp.simulation import SimulationLayout, Trajectory, make_simulation_data
+
+    rng = np.random.default_rng(seed)
+    u = np.repeat(rng.uniform(-1, 1, 40), 10)
+    y = np.convolve(u, [0.0, 0.3, 0.2, 0.1])[: u.size] + 0.01 * rng.standard_normal(u.size)
+    dt = 0.01
+    derivatives = np.vstack([np.gradient(y, dt)] * n_derivatives) if n_derivatives else (
+        np.empty((0, y.size)))
+    layout = SimulationLayout(n_inputs=1, output_lags=output_lags, input_lags=input_lags,
+                              n_derivatives=n_derivatives, sampling_period=dt,
+                              alpha=filter_coefficient(dt, 0.02),
+                              derivative_step=speed_step if n_derivatives else None,
+                              increment=increment)
+    trajectory = Trajectory(y, derivatives, u[None, :])
+    return layout, make_simulation_data([trajectory], layout, 12)
+
+
+@needs_numba
+@pytest.mark.parametrize(("output_lags", "input_lags", "n_derivatives", "increment"), [
+    (0, 0, 1, True), (2, 1, 1, True), (1, 2, 0, False), (0, 0, 2, True)])
+def test_the_compiled_simulation_steps_as_the_numpy_one(output_lags, input_lags,
+                                                        n_derivatives, increment):
+    from skgp_ehsi.gp.simulation import simulate
+
+    layout, data = _simulation_problem(output_lags, input_lags, n_derivatives, increment)
+    rng = np.random.default_rng(7)
+    # Without tanh the two loops do the same IEEE operations in the same order: the same bits,
+    # every step, every divergence. (With tanh, its last bit is amplified by the dynamics.)
+    functions = FunctionSet.from_names(["add", "sub", "mul", "div"])
+    compared = diverged = 0
+    for _ in range(60):
+        program = random_tree(rng, int(rng.integers(2, 5)), "grow", functions,
+                              TerminalSpec(layout.n_features, (-1.0, 1.0)))
+        for stop in (True, False):
+            scale = (0.01, 0.3) if increment else (0.0, 1.0)
+            reference = simulate(program, *scale, data, stop_on_divergence=stop)
+            value = simulate(program, *scale, data, stop_on_divergence=stop, engine="compiled")
+            if reference is None:
+                assert value is None
+                diverged += 1
+                continue
+            compared += 1
+            np.testing.assert_array_equal(value[1], reference[1])  # the same divergences
+            np.testing.assert_array_equal(value[0], reference[0])
+    assert compared > 30 and diverged > 0, (compared, diverged)
