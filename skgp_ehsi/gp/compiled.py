@@ -5,13 +5,15 @@ with numba (the optional ``fast`` extra, imported only when this engine is asked
 in the flat prefix encoding are concatenated into one array of operation codes; one compiled
 call evaluates a whole block of them, sample block by sample block (a stack of ``_LANES``
 values per level stays in the L1 cache), with the protected rules of
-:mod:`~skgp_ehsi.gp.primitives`. Floating-point faults give non-finite values, as in the numpy
-engine, never a warning or an exception.
+:mod:`~skgp_ehsi.gp.primitives`; :func:`simulate_segments` runs a simulation-error fit's whole
+stepping loop (:func:`skgp_ehsi.gp.simulation.simulate`) in one call. Floating-point faults
+give non-finite values, as in the numpy engine, never a warning or an exception.
 
 The numpy engine stays the reference: the arithmetic is the same IEEE operations in the same
 order; ``tanh`` is a vectorisable approximation within 2 ulp of numpy's, and the other
 transcendental functions are the C library's, which may differ from numpy's own in the last
-bit (``tests/gp/test_compiled.py`` bounds the difference at 1e-12 relative).
+bit (``tests/gp/test_compiled.py`` bounds the difference at 1e-12 relative, except where a
+program amplifies those last bits, and checks the stepping loop bit for bit without them).
 Programs with a custom primitive are left to the numpy engine by the caller
 (:func:`compilable`).
 """
