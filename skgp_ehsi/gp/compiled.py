@@ -304,25 +304,6 @@ class CompiledEvaluator:
         _kernel()(ops, constants, starts, self.rows, out, self._stack)
         return out
 
-    def bound(self, program: Program):
-        """A function of no argument: ``program`` on the current contents of the rows.
-
-        The program is encoded once; each call evaluates it in one compiled call (a
-        simulation changes the rows in place between steps). The returned array is reused
-        by the next call.
-        """
-        ops, constants, starts = self._encode([program])
-        levels = program.depth + 2
-        stack = np.empty((levels, _LANES))
-        out = np.empty((1, self.rows.shape[1]))
-        kernel, rows = _kernel(), self.rows
-
-        def evaluate_now() -> np.ndarray:
-            kernel(ops, constants, starts, rows, out, stack)
-            return out[0]
-
-        return evaluate_now
-
     def output(self, program: Program) -> np.ndarray:
         """One program's output, a new array."""
         return self.outputs_into([program], np.empty((1, self.rows.shape[1])))[0]

@@ -26,6 +26,7 @@ the worst loss.
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -269,8 +270,9 @@ def simulate(
     each step (NaN from a segment's divergence on), ``diverged_at`` (S,) the step at which each
     segment left the band or turned non-finite (-1 if never). With ``stop_on_divergence`` the
     first divergence returns None at once, which is all a fitness needs. ``engine="compiled"``
-    evaluates the program at each step with :mod:`~skgp_ehsi.gp.compiled` (one call per step
-    instead of one per node), where its function set allows.
+    runs this whole loop in one call of :func:`~skgp_ehsi.gp.compiled.simulate_segments`
+    where the program's primitives and the layout's derivative filter allow; otherwise, and
+    with the numpy engine, it runs here.
     """
     layout = data.layout
     if engine == "compiled" and _compiled_simulation_applies(program, layout):
@@ -286,14 +288,13 @@ def simulate(
     diverged_at = np.full(S, -1)
     alive = np.ones(S, dtype=bool)
     dt, alpha = layout.sampling_period, layout.alpha
-    step_output = _step_evaluator(program, rows, engine)
     with np.errstate(all="ignore"):
         for j in range(data.horizon):
             rows[0] = y
             rows[1 : 1 + n_derivatives] = derivatives
             rows[input_slots] = data.exogenous[j]
             rows[lag_slot : lag_slot + P] = lags
-            change = step_output()
+            change = evaluate(program, rows)
             if slope != 1.0 or intercept != 0.0:
                 change = intercept + slope * change
             following = y + change if layout.increment else change
@@ -328,24 +329,17 @@ def _compiled_simulation_applies(program: Program, layout: SimulationLayout) -> 
 
     if not compilable(program.function_set):
         return False
-    if not layout.n_derivatives:
-        return True
+    return not layout.n_derivatives or _is_filtered_difference(
+        layout.derivative_step, layout.sampling_period, layout.alpha)
+
+
+@functools.lru_cache(maxsize=16)
+def _is_filtered_difference(step, dt: float, alpha: float) -> bool:
     # Checked by what the filter computes, not by its name: the engine does not import the
-    # dynamics module that defines it.
+    # dynamics module that defines it. Once per filter and period, not once per simulation.
     v, old, new = np.random.default_rng(0).normal(size=(3, 64))
-    dt, alpha = layout.sampling_period, layout.alpha
     expected = alpha * v + (1.0 - alpha) * ((new - old) / dt)
-    return bool(np.array_equal(layout.derivative_step(v, old, new, dt, alpha), expected))
-
-
-def _step_evaluator(program: Program, rows: np.ndarray, engine: str):
-    """A function that evaluates ``program`` on the current contents of ``rows``."""
-    if engine == "compiled":
-        from .compiled import CompiledEvaluator, compilable
-
-        if compilable(program.function_set):
-            return CompiledEvaluator(rows).bound(program)
-    return lambda: evaluate(program, rows)
+    return bool(np.array_equal(step(v, old, new, dt, alpha), expected))
 
 
 def simulation_loss(
