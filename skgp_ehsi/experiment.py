@@ -428,13 +428,14 @@ def run_experiment(
     )
     seeds = prior_knowledge_seeds(X_train, increment_train) if prior_knowledge else []
     seed_set = FunctionSet.from_names(FUNCTION_SET)
+    seed_programs = [parse(text, list(FEATURE_NAMES), seed_set) for text in seeds]
     available = {f if isinstance(f, str) else f.name for f in estimator.function_set}
     # The seeds join the population only when its function set can express them (they use
     # add, mul and tanh); they are candidates below in any case. The search sees the
     # variables by their reported names, so that its own tables (runs_, pareto_front_) use
     # them too; the seeds are written in those names.
     if seeds and {"add", "mul", "tanh"} <= available:
-        named = [parse(text, list(FEATURE_NAMES), seed_set).to_infix(names) for text in seeds]
+        named = [program.to_infix(names) for program in seed_programs]
         estimator.set_params(seed_programs=[*(estimator.seed_programs or ()), *named])
     estimator.fit(pd.DataFrame(X_train, columns=names), increment_train)
 
@@ -444,9 +445,9 @@ def run_experiment(
     # bring it back; the seed as written, from the one-step least-squares start, does not
     # have that problem. Which of them wins is decided on the held-out tail like the rest.
     origin_of: dict[Program, str] = dict(found)
-    for text, origin in zip(seeds, SEED_NAMES[: len(seeds)], strict=True):
+    for program, origin in zip(seed_programs, SEED_NAMES[: len(seeds)], strict=True):
         # A seed that survived in a run's front unchanged is still the seed (every run had it).
-        origin_of[parse(text, list(FEATURE_NAMES), seed_set)] = origin
+        origin_of[program] = origin
     origins = list(origin_of.values())
     candidates = [
         with_linear_terms(program, X_train, increment_train) if linear_terms else program
