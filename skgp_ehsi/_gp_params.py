@@ -19,6 +19,7 @@ from .gp.fitness import BUILTIN_METRICS, Fitness
 from .gp.init import BINARY_TOP_LEVELS
 from .gp.parse import ExpressionSyntaxError, parse
 from .gp.primitives import DEFAULT_FUNCTION_SET, FunctionSet
+from .gp.terms import TERM_FUNCTIONS
 
 __all__ = [
     "GP_PARAMETERS",
@@ -66,6 +67,7 @@ GP_PARAMETERS: dict[str, GPParameter] = {
     "p_point_mutation": GPParameter(0.0, _probability),
     "p_point_replace": GPParameter(0.05, _probability),
     "linear_scaling": GPParameter(True, ["boolean"]),
+    "max_terms": GPParameter(1, [Interval(Integral, 1, None, closed="left")]),
     "const_optimization_share": GPParameter(0.1, _probability),
     "const_optimization_max_nfev": GPParameter(10, [Interval(Integral, 1, None,
                                                              closed="left")]),
@@ -195,6 +197,12 @@ def build_config(params: dict, n_features: int) -> EvolutionConfig:
             f"population_size={params['population_size']}."
         )
     _check_max_size_admits_initial_trees(params, low, function_set)
+    missing = [name for name in TERM_FUNCTIONS if name not in function_set.names]
+    if params["max_terms"] > 1 and missing:
+        raise ValueError(
+            f"max_terms={params['max_terms']} writes the model as a weighted sum, which needs "
+            f"{' and '.join(TERM_FUNCTIONS)} in function_set; {missing} missing."
+        )
     metric = params["metric"]
     fitness = BUILTIN_METRICS[metric] if isinstance(metric, str) else metric
     return EvolutionConfig(
@@ -219,6 +227,7 @@ def build_config(params: dict, n_features: int) -> EvolutionConfig:
         p_point_replace=params["p_point_replace"],
         parsimony_coefficient=params["parsimony_coefficient"],
         linear_scaling=params["linear_scaling"],
+        max_terms=params["max_terms"],
         constant_optimization_share=params["const_optimization_share"],
         constant_optimization_max_nfev=params["const_optimization_max_nfev"],
         fitness_threshold=params["fitness_threshold"],

@@ -30,6 +30,8 @@ from ._identifier_data import (
     regressor_names,
     trajectory,
 )
+from ._identifier_selection import choose_model, split_tails
+from ._orders import choose_orders
 from ._progress import progress_reporter
 from ._results import (
     EXPRESSION_PRECISION,
@@ -44,7 +46,7 @@ from .gp.primitives import DEFAULT_FUNCTION_SET
 from .gp.runs import best_run, run_independent
 from .gp.schedule import run_with_switch
 from .gp.simplify import simplify
-from .gp.simulation import SimulationLayout, make_simulation_data, one_step_data
+from .gp.simulation import SimulationLayout, make_simulation_data, one_step_data, output_band
 
 __all__ = ["GPSystemIdentifier"]
 
@@ -67,10 +69,13 @@ class GPSystemIdentifier(RegressorMixin, BaseEstimator):
 
     Parameters
     ----------
-    output_lags : int, default=0
-        Earlier outputs in the regressors (``y[k-1] .. y[k-output_lags]``).
-    input_lags : int, default=0
-        Earlier values of every input (``u[k-1] .. u[k-input_lags]``).
+    output_lags : int or "auto", default=0
+        Earlier outputs in the regressors (``y[k-1] .. y[k-output_lags]``). ``"auto"``
+        chooses 0 to 8 from the estimation data by a blocked free-run check of a linear model
+        in these regressors (see ``orders_``).
+    input_lags : int or "auto", default=0
+        Earlier values of every input (``u[k-1] .. u[k-input_lags]``); ``"auto"`` as for
+        ``output_lags``.
     speed : {"derived", "measured"} or None, default="derived"
         The output's speed as a regressor: derived from the output by the causal filter of
         :func:`~skgp_ehsi.dynamics.derive_speed`, or read from the records' speed columns in
@@ -103,6 +108,15 @@ class GPSystemIdentifier(RegressorMixin, BaseEstimator):
         Blend after the switch: the loss is ``(1 - w) E_sim / P_sim + w E_1 / P_1``, the
         simulation and one-step errors each relative to persistence's. 0 is pure simulation
         error.
+    refine_by_free_run : bool, default=False
+        After evolution, refine the constants of the front's best candidates by their
+        free-run error over the estimation records (output error) and report the candidate
+        with the lowest free-run error (see ``docs/system_identification.md``). False reports
+        the front's model chosen by ``model_selection``, as fitted.
+    validation_fraction : float in (0, 1) or None, default=None
+        Hold out this last share of every record: evolution and refinement see only the
+        rest, the candidates are ranked by their free-run error on the held-out tails, and
+        the winner is refined once more on the whole records (with ``refine_by_free_run``).
     inputs : list of str or None, default=None
         Input columns (commands, measured disturbances) of DataFrame records; None means
         ``["command"]``. With ``fit(X, y)`` every column of ``X`` is an input.
@@ -117,7 +131,8 @@ class GPSystemIdentifier(RegressorMixin, BaseEstimator):
     population_size, generations, n_runs, function_set, metric, parsimony_coefficient, \
 init_depth, max_depth, max_size, singularity_check, const_range, require_all_features, \
 seed_programs, elitism, selection, tournament_size, p_crossover, p_subtree_mutation, \
-p_hoist_mutation, p_point_mutation, p_point_replace, linear_scaling, const_optimization_share, \
+p_hoist_mutation, p_point_mutation, p_point_replace, linear_scaling, max_terms, \
+const_optimization_share, \
 const_optimization_max_nfev, fitness_threshold, n_iter_no_change, tol, model_selection, n_jobs, \
 engine, random_state, verbose
         The GP settings, with the meaning and defaults of :class:`~skgp_ehsi.GPRegressor`,
@@ -149,8 +164,18 @@ engine, random_state, verbose
         Generations of the first output's selected run.
     stop_reason_ : str
         Why that run stopped.
+    candidates_ : list of (pandas.DataFrame or None)
+        Per output, with ``refine_by_free_run`` or ``validation_fraction``: the candidates
+        ranked (front index, size, fitness loss, free-run SSE before and after refinement,
+        held-out SSE, which one was chosen); otherwise None.
+    output_lags_, input_lags_ : int
+        The lags used: the settings, or those chosen for ``"auto"``.
+    orders_ : pandas.DataFrame or None
+        With ``"auto"`` lags, the blocked free-run score of every pair tried (per output);
+        otherwise None.
     max_lag_ : int
-        ``max(output_lags, input_lags)``; a simulation starts from ``max_lag_ + 1`` samples.
+        ``max(output_lags_, input_lags_)``; a simulation starts from ``max_lag_ + 1``
+        samples.
     sampling_period_ : float
         Sampling period used for the derivatives.
     n_outputs_ : int
@@ -193,8 +218,8 @@ engine, random_state, verbose
 
     _parameter_constraints: ClassVar[dict] = {
         **_GP_CONSTRAINTS,
-        "output_lags": [Interval(Integral, 0, None, closed="left")],
-        "input_lags": [Interval(Integral, 0, None, closed="left")],
+        "output_lags": [Interval(Integral, 0, None, closed="left"), StrOptions({"auto"})],
+        "input_lags": [Interval(Integral, 0, None, closed="left"), StrOptions({"auto"})],
         "speed": [StrOptions({"derived", "measured"}), None],
         "acceleration": ["boolean"],
         "speed_time_constant": [Interval(Real, 0, None, closed="left"), None],
@@ -205,6 +230,8 @@ engine, random_state, verbose
         "switch_generation": [Interval(Integral, 0, None, closed="left")],
         "divergence_margin": [Interval(Real, 0, None, closed="neither")],
         "one_step_weight": [Interval(Real, 0, 1, closed="left")],
+        "refine_by_free_run": ["boolean"],
+        "validation_fraction": [Interval(Real, 0, 1, closed="neither"), None],
         "inputs": [list, tuple, None],
         "outputs": [str, list, tuple, None],
         "speed_columns": [str, list, tuple, None],
@@ -226,6 +253,8 @@ engine, random_state, verbose
         switch_generation=5,
         divergence_margin=1.0,
         one_step_weight=0.0,
+        refine_by_free_run=False,
+        validation_fraction=None,
         inputs=None,
         outputs=None,
         speed_columns=None,
@@ -252,6 +281,7 @@ engine, random_state, verbose
         p_point_mutation=0.0,
         p_point_replace=0.05,
         linear_scaling=True,
+        max_terms=1,
         const_optimization_share=0.1,
         const_optimization_max_nfev=10,
         fitness_threshold=None,
@@ -275,6 +305,8 @@ engine, random_state, verbose
         self.switch_generation = switch_generation
         self.divergence_margin = divergence_margin
         self.one_step_weight = one_step_weight
+        self.refine_by_free_run = refine_by_free_run
+        self.validation_fraction = validation_fraction
         self.inputs = inputs
         self.outputs = outputs
         self.speed_columns = speed_columns
@@ -301,6 +333,7 @@ engine, random_state, verbose
         self.p_point_mutation = p_point_mutation
         self.p_point_replace = p_point_replace
         self.linear_scaling = linear_scaling
+        self.max_terms = max_terms
         self.const_optimization_share = const_optimization_share
         self.const_optimization_max_nfev = const_optimization_max_nfev
         self.fitness_threshold = fitness_threshold
@@ -340,13 +373,6 @@ engine, random_state, verbose
             raise ValueError(f"the records have different numbers of outputs: {n_outputs}.")
         self.n_outputs_ = n_outputs.pop()
         self._one_dimensional = records.one_dimensional and self.n_outputs_ == 1
-        self.max_lag_ = max(self.output_lags, self.input_lags)
-        for k, u in enumerate(records.inputs):
-            if u.shape[0] < self.max_lag_ + 2:
-                raise ValueError(
-                    f"record {k} is too short: {self.max_lag_} lag(s) need at least "
-                    f"{self.max_lag_ + 2} samples, got n_samples={u.shape[0]}."
-                )
         stamped = records.sampling_period
         if (self.sampling_period and stamped
                 and abs(stamped - self.sampling_period) > PERIOD_RTOL * self.sampling_period):
@@ -355,6 +381,24 @@ engine, random_state, verbose
                 f"stamps, {stamped:g} s apart; drop one of the two or resample the records."
             )
         self.sampling_period_ = float(self.sampling_period or stamped or 1.0)
+        per_output = [
+            [
+                trajectory(
+                    u, y[:, o], None if records.speeds is None else records.speeds[r][:, o],
+                    self._n_derivatives(), self.sampling_period_, self.speed_time_constant,
+                )
+                for r, (u, y) in enumerate(zip(records.inputs, records.outputs, strict=True))
+            ]
+            for o in range(self.n_outputs_)
+        ]
+        self.output_lags_, self.input_lags_ = self._orders(per_output)
+        self.max_lag_ = max(self.output_lags_, self.input_lags_)
+        for k, u in enumerate(records.inputs):
+            if u.shape[0] < self.max_lag_ + 2:
+                raise ValueError(
+                    f"record {k} is too short: {self.max_lag_} lag(s) need at least "
+                    f"{self.max_lag_ + 2} samples, got n_samples={u.shape[0]}."
+                )
         layout = self._layout()
         all_names = self._regressor_names()
         config = build_config(self.get_params(deep=False), layout.n_features)
@@ -362,26 +406,44 @@ engine, random_state, verbose
         scale = max(float(np.max(np.abs(np.concatenate(records.outputs)))), 1.0)
         self._band = (-_PREDICT_BOUND_FACTOR * scale, _PREDICT_BOUND_FACTOR * scale)
         self.programs_, self.expressions_, self.histories_, self.feature_names_ = [], [], [], []
-        for o, names in enumerate(all_names):
-            trajectories = [
-                trajectory(
-                    u, y[:, o], None if records.speeds is None else records.speeds[r][:, o],
-                    layout.n_derivatives, self.sampling_period_, self.speed_time_constant,
-                )
-                for r, (u, y) in enumerate(zip(records.inputs, records.outputs, strict=True))
-            ]
+        self.candidates_ = []
+        for o, (names, trajectories) in enumerate(zip(all_names, per_output, strict=True)):
+            held_out = None
+            if self.validation_fraction is not None:
+                trajectories, held_out = split_tails(trajectories, self.validation_fraction,
+                                                     self.max_lag_)
             states = self._evolve(config, layout, trajectories, names, int(seeds[o]))
-            self._keep(states, names)
+            self._keep(states, names, config, layout, trajectories, held_out, int(seeds[o]))
         self.program_, self.expression_ = self.programs_[0], self.expressions_[0]
         self.history_ = self.histories_[0]
         return self
 
-    def _layout(self) -> SimulationLayout:
+    def _orders(self, per_output) -> tuple[int, int]:
+        """The lags, chosen from the estimation data where they are ``"auto"``."""
+        fixed_output = None if self.output_lags == "auto" else self.output_lags
+        fixed_input = None if self.input_lags == "auto" else self.input_lags
+        self.orders_ = None
+        if fixed_output is not None and fixed_input is not None:
+            return fixed_output, fixed_input
+        chosen, tables = [], []
+        for trajectories in per_output:
+            if self.validation_fraction is not None:  # the held-out tails stay unseen
+                trajectories = split_tails(trajectories, self.validation_fraction, 0)[0]
+            band = output_band(trajectories, self.divergence_margin)
+            p, q, table = choose_orders(self._layout, trajectories, band, fixed_output,
+                                        fixed_input)
+            chosen.append((p, q))
+            tables.append(pd.DataFrame(table).assign(output=len(tables)))
+        self.orders_ = pd.concat(tables, ignore_index=True)
+        # One set of lags serves every output's model: the largest any output asked for.
+        return max(p for p, _ in chosen), max(q for _, q in chosen)
+
+    def _layout(self, output_lags=None, input_lags=None) -> SimulationLayout:
         n_derivatives = self._n_derivatives()
         return SimulationLayout(
             n_inputs=self.n_features_in_,
-            output_lags=self.output_lags,
-            input_lags=self.input_lags,
+            output_lags=self.output_lags_ if output_lags is None else output_lags,
+            input_lags=self.input_lags_ if input_lags is None else input_lags,
             n_derivatives=n_derivatives,
             sampling_period=self.sampling_period_,
             alpha=filter_coefficient(self.sampling_period_, self.speed_time_constant),
@@ -395,8 +457,8 @@ engine, random_state, verbose
             list(self.feature_names_in_) if hasattr(self, "feature_names_in_")
             else [f"u{i}" for i in range(self.n_features_in_)]
         )
-        return [regressor_names(input_names, output, self._n_derivatives(), self.output_lags,
-                                self.input_lags)
+        return [regressor_names(input_names, output, self._n_derivatives(), self.output_lags_,
+                                self.input_lags_)
                 for output in self._output_names()]
 
     def _n_derivatives(self) -> int:
@@ -426,7 +488,7 @@ engine, random_state, verbose
                 switch_generation=self.switch_generation, fitness_name=self.fitness, **common,
             )
 
-    def _keep(self, states, names) -> None:
+    def _keep(self, states, names, config, layout, trajectories, held_out, seed) -> None:
         state = states[best_run(states)]
         front = merged_front(states)
         if front:
@@ -437,8 +499,16 @@ engine, random_state, verbose
                 "generation(s): every candidate diverged or overflowed. Try more warm-up "
                 "(switch_generation), a shorter horizon or a wider divergence_margin."
             )
-        program, _, intercept, slope = front[select_from_front(front, self.model_selection)]
-        program = scaled_program(simplify(program), intercept, slope)
+        if self.refine_by_free_run or held_out is not None:
+            choice = choose_model(
+                front, trajectories, held_out, layout, max_terms=config.max_terms,
+                refine=self.refine_by_free_run, divergence_margin=self.divergence_margin,
+                engine=config.engine, random_state=np.random.default_rng(seed),
+            )
+            program, candidates = choice.program, pd.DataFrame(choice.rows)
+        else:
+            program, _, intercept, slope = front[select_from_front(front, self.model_selection)]
+            program, candidates = scaled_program(simplify(program), intercept, slope), None
         history = history_frame(state)
         history["fitness"] = history.get("fitness", pd.Series(dtype=object))
         history["fitness"] = history["fitness"].fillna(self.fitness)
@@ -446,6 +516,7 @@ engine, random_state, verbose
         self.expressions_.append(program.to_infix(names, EXPRESSION_PRECISION))
         self.histories_.append(history)
         self.feature_names_.append(names)
+        self.candidates_.append(candidates)
         if len(self.programs_) == 1:
             self.best_error_ = float(state.best_loss)
             self.n_generations_ = state.n_generations

@@ -121,6 +121,11 @@ class GPRegressor(RegressorMixin, BaseEstimator):
     linear_scaling : bool, default=True
         Score each program as ``a + b f(x)`` with least-squares ``a, b``; the reported model
         includes them.
+    max_terms : int, default=1
+        Above 1, a program is a linear-in-parameters model: its root is split at ``+`` and
+        ``-`` into up to ``max_terms`` terms, each weighted by least squares with an intercept
+        (multi-gene GP; see :mod:`skgp_ehsi.gp.terms`), and the weights are written into the
+        program. 1 keeps one tree with ``linear_scaling``.
     const_optimization_share : float, default=0.1
         Share of the population (the best new programs with constants) whose constants are
         fitted by nonlinear least squares each generation; 0 switches it off.
@@ -243,6 +248,7 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         p_point_mutation=0.0,
         p_point_replace=0.05,
         linear_scaling=True,
+        max_terms=1,
         const_optimization_share=0.1,
         const_optimization_max_nfev=10,
         fitness_threshold=None,
@@ -277,6 +283,7 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         self.p_point_mutation = p_point_mutation
         self.p_point_replace = p_point_replace
         self.linear_scaling = linear_scaling
+        self.max_terms = max_terms
         self.const_optimization_share = const_optimization_share
         self.const_optimization_max_nfev = const_optimization_max_nfev
         self.fitness_threshold = fitness_threshold

@@ -62,7 +62,7 @@ _REGRESSOR_KEYS = _SHARED_KEYS | {"expression", "constants", "function_set",
                                   "slope", "expression_names"}
 _IDENTIFIER_KEYS = _SHARED_KEYS | {"expressions", "function_sets", "regressor_names",
                                    "n_outputs", "max_lag", "sampling_period", "band",
-                                   "record_mode", "one_dimensional"}
+                                   "record_mode", "one_dimensional", "lags"}
 # Parameters whose default is a tuple: JSON has only lists, so they are turned back on load.
 _TUPLE_PARAMETERS = ("function_set", "init_depth", "const_range")
 _ESTIMATORS = {"GPRegressor": GPRegressor, "GPSystemIdentifier": GPSystemIdentifier}
@@ -146,6 +146,7 @@ def _identifier_model(estimator: GPSystemIdentifier) -> dict:
         "regressor_names": [list(names) for names in estimator.feature_names_],
         "n_outputs": int(estimator.n_outputs_),
         "max_lag": int(estimator.max_lag_),
+        "lags": [int(estimator.output_lags_), int(estimator.input_lags_)],
         "sampling_period": float(estimator.sampling_period_),
         "band": [float(v) for v in estimator._band],
         "record_mode": bool(estimator._record_mode),
@@ -361,13 +362,11 @@ def _load_identifier(estimator: GPSystemIdentifier, model: dict, settings: dict,
                                           strict=True)
     ]
     feature_names = feature_names_in(model, n_features)
-    if max(settings["output_lags"], settings["input_lags"]) > MAX_DIMENSION:
-        raise ModelFileError(f"The model file's lags exceed {MAX_DIMENSION}.")
+    lags = _model_lags(model, settings)
     max_lag = require(model, "max_lag", int, "model ")
-    if max_lag != max(settings["output_lags"], settings["input_lags"]):
+    if max_lag != max(lags):
         raise ModelFileError(
-            f"The model file's max_lag {max_lag} contradicts its settings output_lags="
-            f"{settings['output_lags']} and input_lags={settings['input_lags']}."
+            f"The model file's max_lag {max_lag} contradicts its lags (output, input) {lags}."
         )
     sampling_period = require(model, "sampling_period", float, "model ")
     if not (math.isfinite(sampling_period) and sampling_period > 0):
@@ -376,6 +375,9 @@ def _load_identifier(estimator: GPSystemIdentifier, model: dict, settings: dict,
     estimator.programs_ = programs
     estimator.feature_names_ = [list(names) for names in regressor_names]
     estimator.n_outputs_ = n_outputs
+    estimator.output_lags_, estimator.input_lags_ = lags
+    estimator.orders_ = None
+    estimator.candidates_ = [None] * n_outputs
     estimator.max_lag_ = max_lag
     estimator.sampling_period_ = sampling_period
     estimator._band = (band[0], band[1])
@@ -404,6 +406,26 @@ def _load_identifier(estimator: GPSystemIdentifier, model: dict, settings: dict,
     ]
     estimator.program_, estimator.expression_ = programs[0], estimator.expressions_[0]
     return estimator
+
+
+def _model_lags(model: dict, settings: dict) -> tuple[int, int]:
+    """The (output, input) lags: the file's record of them, which must agree with every
+    setting that is not ``"auto"`` (files written before ``"auto"`` existed lack it)."""
+    settled = tuple(settings[k] for k in ("output_lags", "input_lags"))
+    if any(s != "auto" and s > MAX_DIMENSION for s in settled):
+        raise ModelFileError(f"The model file's lags exceed {MAX_DIMENSION}.")
+    lags = model.get("lags", list(settled))
+    if (not isinstance(lags, list) or len(lags) != 2
+            or not all(isinstance(v, int) and not isinstance(v, bool) for v in lags)):
+        raise ModelFileError("The model file's lags are not two integers.")
+    if not all(0 <= v <= MAX_DIMENSION for v in lags):
+        raise ModelFileError(f"The model file's lags exceed {MAX_DIMENSION} or are negative.")
+    if any(s != "auto" and s != v for s, v in zip(settled, lags, strict=True)):
+        raise ModelFileError(
+            f"The model file's lags {lags} contradict its settings output_lags="
+            f"{settled[0]} and input_lags={settled[1]}."
+        )
+    return lags[0], lags[1]
 
 
 def save_model(estimator: GPRegressor | GPSystemIdentifier, path: str | os.PathLike) -> None:

@@ -60,6 +60,7 @@ class EvolutionConfig:
     tol: float = 0.0
     singularity_check: bool = True
     engine: str = "numpy"  # "numpy" or "compiled" (gp.compiled, for one-step scoring)
+    max_terms: int = 1  # above 1: linear-in-parameters models over that many terms (gp.terms)
 
     @property
     def terminals(self) -> TerminalSpec:
@@ -68,7 +69,8 @@ class EvolutionConfig:
     @property
     def score_settings(self) -> ScoreSettings:
         return ScoreSettings(
-            self.fitness, self.linear_scaling, self.constant_optimization_max_nfev, self.engine
+            self.fitness, self.linear_scaling, self.constant_optimization_max_nfev, self.engine,
+            self.max_terms,
         )
 
 
@@ -141,9 +143,15 @@ class _Generation:
         programs = [state.programs[i] for i in indices.tolist()]
         todo = list(dict.fromkeys(p for p in programs if p not in scores))
         results = self.scorer(todo) if todo else []
-        for program, (_, loss, intercept, slope) in zip(todo, results, strict=True):
-            scores[program] = (loss, intercept, slope)
-        values = np.array([scores[p] for p in programs], dtype=float).reshape(-1, 3)
+        for program, (scored, loss, intercept, slope) in zip(todo, results, strict=True):
+            scores[program] = (scored, loss, intercept, slope)
+            # A term model comes back rewritten with its weights (gp.terms); scoring that
+            # rewrite again gives the same weights, so it shares the entry.
+            scores.setdefault(scored, scores[program])
+        entries = [scores[p] for p in programs]
+        for i, entry in zip(indices.tolist(), entries, strict=True):
+            state.programs[i] = entry[0]
+        values = np.array([entry[1:] for entry in entries], dtype=float).reshape(-1, 3)
         state.losses[indices], state.intercepts[indices], state.slopes[indices] = values.T
         state.evaluations += indices.size
 

@@ -20,6 +20,7 @@ from .evaluate import Evaluator
 from .fitness import Fitness, Target, score_block
 from .program import Program
 from .scatter import task_argument
+from .terms import weigh_terms
 
 __all__ = ["FitData", "Scorer", "programs_to_score", "refit_constants", "score_batch"]
 
@@ -55,6 +56,9 @@ class ScoreSettings:
     linear_scaling: bool
     max_nfev: int
     engine: str = "numpy"  # which interpreter evaluates the outputs: "numpy" or "compiled"
+    # Above 1, programs are linear in their parameters over up to this many terms (gp.terms):
+    # scoring returns each program rewritten with its least-squares weights.
+    max_terms: int = 1
 
 
 def refit_constants(
@@ -104,6 +108,8 @@ def score_batch(
     arrays hold ``BLOCK_BYTES`` each, or one output each beyond 65,536 samples, so memory does
     not grow with the batch size.
     """
+    if settings.max_terms > 1:
+        return _score_term_batch(programs, data, settings, optimize, starts)
     evaluator = Evaluator(data.rows)
     # The compiled engine evaluates a whole block in one call; custom primitives stay numpy's.
     compiled = _compiled_evaluator(data.rows) if settings.engine == "compiled" else None
@@ -146,6 +152,42 @@ def score_batch(
             flush()
     if pending:
         flush()
+    return results
+
+
+def basis_evaluator(rows: np.ndarray, engine: str):
+    """A function evaluating a list of programs on ``rows`` into a (k, n_samples) array."""
+    evaluator = Evaluator(rows)
+    compiled = _compiled_evaluator(rows) if engine == "compiled" else None
+
+    def outputs(programs: list[Program]) -> np.ndarray:
+        if compiled is not None and compilable(programs[0].function_set):
+            return compiled.outputs_into(programs, np.empty((len(programs), rows.shape[1])))
+        block = np.empty((len(programs), rows.shape[1]))
+        for k, program in enumerate(programs):
+            output = evaluator.output(program)
+            block[k] = output
+            evaluator.release(output)
+        return block
+
+    return outputs
+
+
+def _score_term_batch(programs, data, settings, optimize, starts):
+    """:func:`score_batch` for term models: each program comes back weighted (gp.terms)."""
+    outputs = basis_evaluator(data.rows, settings.engine)
+    results = []
+    for program, failed in programs_to_score(programs, data, settings, optimize, starts):
+        if failed is not None:
+            results.append(failed)
+            continue
+        weighed = weigh_terms(program, settings.max_terms, outputs, data.y, data.sample_weight)
+        if weighed is None or not np.all(np.isfinite(weighed[1])):
+            results.append((program, np.inf, 0.0, 1.0))
+            continue
+        weighted, prediction = weighed
+        loss = settings.fitness.loss(data.y, prediction, data.sample_weight)
+        results.append((weighted, loss if np.isfinite(loss) else np.inf, 0.0, 1.0))
     return results
 
 

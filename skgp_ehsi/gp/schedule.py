@@ -63,19 +63,21 @@ def _switched(state: RunState, scorer, fitness_name: str) -> RunState:
     """``state`` with its population re-scored by ``scorer`` and its records restarted."""
     started = time.perf_counter()
     results = scorer(list(state.programs))
+    programs = [program for program, _, _, _ in results]
     losses = np.array([loss for _, loss, _, _ in results], dtype=float)
     losses = np.where(np.isfinite(losses), losses, np.inf)
     intercepts = np.array([a for _, _, a, _ in results], dtype=float)
     slopes = np.array([b for _, _, _, b in results], dtype=float)
     best = int(np.argmin(losses))
     pareto = ParetoArchive(state.pareto.box)
-    pareto.update(state.programs, losses, intercepts, slopes)
+    pareto.update(programs, losses, intercepts, slopes)
     new = replace(
         state,
+        programs=programs,
         losses=losses,
         intercepts=intercepts,
         slopes=slopes,
-        best_program=state.programs[best],
+        best_program=programs[best],
         best_loss=float(losses[best]),
         best_intercept=float(intercepts[best]),
         best_slope=float(slopes[best]),

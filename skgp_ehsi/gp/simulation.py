@@ -36,8 +36,9 @@ from joblib import Parallel, delayed
 
 from .evaluate import evaluate
 from .fitness import Fitness, linear_scaling
-from .parallel import FitData, ScoreSettings, programs_to_score
+from .parallel import FitData, ScoreSettings, basis_evaluator, programs_to_score
 from .program import Program
+from .terms import weigh_terms
 
 __all__ = [
     "SimulationData",
@@ -131,11 +132,11 @@ def one_step_data(trajectories: Sequence[Trajectory], layout: SimulationLayout) 
 
     The target is ``y[k+1] - y[k]`` when ``layout.increment`` (the increment keeps the trivial
     ``y[k+1] = y[k]`` from dominating at fast sampling), else ``y[k+1]``. Pairs never span two
-    records.
+    records, and start at ``k = max_lag``, where every lag is measured (as the simulations do).
     """
     blocks, targets = [], []
     for trajectory in trajectories:
-        times = np.arange(trajectory.n_samples - 1)
+        times = np.arange(layout.max_lag, trajectory.n_samples - 1)
         y, lags, derivatives = _state(trajectory, times, layout)
         rows = np.empty((layout.n_features, times.size))
         rows[0] = y
@@ -434,21 +435,29 @@ def _score_batch(
     if weight:
         sim_scale, one_scale = _reference_losses(data, simulation, settings.fitness)
     results = []
+    terms = settings.max_terms > 1
+    bases = basis_evaluator(data.rows, settings.engine) if terms else None
     for program, failed in programs_to_score(programs, data, settings, optimize, starts):
         if failed is not None:
             results.append(failed)
             continue
-        output = evaluate(program, data.rows)
+        if terms:
+            # The weights are the one-step least-squares ones, written into the program.
+            weighed = weigh_terms(program, settings.max_terms, bases, data.y,
+                                  data.sample_weight)
+            program, output = weighed if weighed is not None else (program, data.y * np.nan)
+        else:
+            output = evaluate(program, data.rows)
         if not np.all(np.isfinite(output)):
             results.append((program, np.inf, 0.0, 1.0))
             continue
         # The scaling is the one-step least-squares one; only the loss comes from simulating.
         intercept, slope = (
             linear_scaling(output, data.y, data.sample_weight)
-            if settings.linear_scaling
+            if settings.linear_scaling and not terms
             else (0.0, 1.0)
         )
-        if optimize and settings.linear_scaling:
+        if optimize and (settings.linear_scaling or terms):
             intercept, slope = refine_scaling(program, intercept, slope, simulation,
                                               engine=settings.engine)
         loss = simulation_loss(program, intercept, slope, simulation, settings.fitness,

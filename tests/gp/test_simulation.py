@@ -66,8 +66,9 @@ def test_one_step_rows_match_dynamic_features():
                                command_lags=3)
     X = features.fit_transform(record)
     data = one_step_data([trajectory(p, u)], layout(output_lags=2, input_lags=3))
-    np.testing.assert_array_equal(data.rows.T, X[:-1])
-    np.testing.assert_array_equal(data.y, np.diff(p))
+    # From the first row whose lags are all measured: DynamicFeatures pads the rows before.
+    np.testing.assert_array_equal(data.rows.T, X[3:-1])
+    np.testing.assert_array_equal(data.y, np.diff(p)[3:])
 
 
 def test_pairs_never_span_two_records():

@@ -1,0 +1,296 @@
+"""Measured records, one protocol for every method: fit on estimation, free run on validation.
+
+The six records of ``../shared/data`` (see its README): each method is fitted on the estimation
+part only, then simulated in free run over the validation part, started from the last measured
+outputs of the estimation part (as many as the model's largest lag, plus one), fed its own
+outputs and the measured input. The figure is the RMS error over the validation samples, in the
+units of ``y``. Orders and settings are chosen on the estimation part alone.
+
+Methods:
+
+- **ARX** ``y[k] = c + sum a_i y[k-i] + sum b_j u[k-j]`` (``i = 1..na``, ``j = 1..nb``) by least
+  squares, at the orders the data README reports (which reproduces its figures); for the ball
+  and beam, which it reports as diverging, ``na, nb`` in 1..10 chosen here by a 2-fold blocked
+  free-run check inside the estimation part (fit on one half, free run on the other, both ways).
+- **FROLS** polynomial NARX (sysidentpy), at the orders the data README reports for it (chosen
+  there by the same check); skipped when sysidentpy is missing.
+- **skgp_ehsi** :class:`~skgp_ehsi.GPSystemIdentifier` at the settings named by ``--settings``
+  (the keys of ``SETTINGS``), over ``--seeds``.
+
+A simulation that turns non-finite or leaves 100 times the estimation output range counts as
+diverged (its RMS is ``inf``). Usage::
+
+    python -m benchmarks.measured                       # every record, seeds 0-4
+    python -m benchmarks.measured --records dryer --seeds 0,1 --settings default
+
+It writes ``benchmarks/results/measured.md`` and ``.json``.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+
+import argparse  # noqa: E402
+import datetime  # noqa: E402
+import json  # noqa: E402
+import platform  # noqa: E402
+import time  # noqa: E402
+import warnings  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+RESULTS = Path(__file__).resolve().parent / "results"
+RECORDS = ("hydraulic_actuator", "ball_beam", "dryer", "flutter", "gas_furnace",
+           "coupled_drives")
+# The orders the data README reports for FROLS (degree, y lags, u lags, terms), chosen there
+# by a 2-fold blocked free-run check inside the estimation part.
+FROLS_ORDERS = {
+    "hydraulic_actuator": (3, 5, 3, 12),
+    "ball_beam": (2, 2, 2, 8),  # the README: diverges whatever the orders; these are ours
+    "dryer": (2, 2, 5, 12),
+    "flutter": (2, 1, 5, 8),
+    "gas_furnace": (3, 2, 2, 5),
+    "coupled_drives": (3, 1, 5, 5),
+}
+ARX_ORDERS = {"hydraulic_actuator": (3, 3), "ball_beam": None, "dryer": (8, 10),
+              "flutter": (1, 4), "gas_furnace": (2, 3), "coupled_drives": (6, 1)}
+DIVERGED_RANGES = 100.0
+SETTINGS = {
+    "default": {},
+    "default_compiled": {"engine": "compiled"},
+}
+
+
+def load(name: str) -> dict[str, np.ndarray]:
+    """``u_est, y_est, u_val, y_val`` of one record, as float arrays."""
+    frame = pd.read_csv(DATA / name / f"{name}.csv")
+    if name == "hydraulic_actuator":
+        frame = frame.rename(columns={"u_valve_opening": "u", "p_oil_pressure": "y"})
+    parts = {}
+    for split, key in (("estimation", "est"), ("validation", "val")):
+        part = frame[frame["split"] == split]
+        parts[f"u_{key}"] = part["u"].to_numpy(float)
+        parts[f"y_{key}"] = part["y"].to_numpy(float)
+    return parts
+
+
+def rms(measured: np.ndarray, simulated: np.ndarray, y_range: tuple[float, float]) -> float:
+    low, high = y_range
+    span = high - low
+    if (not np.all(np.isfinite(simulated)) or np.max(simulated) > high + DIVERGED_RANGES * span
+            or np.min(simulated) < low - DIVERGED_RANGES * span):
+        return np.inf
+    return float(np.sqrt(np.mean((simulated - measured) ** 2)))
+
+
+# -- ARX ---------------------------------------------------------------------------------------
+
+def _arx_matrix(u, y, na, nb):
+    lag = max(na, nb)
+    columns = [np.ones(len(y) - lag)]
+    columns += [y[lag - i:len(y) - i] for i in range(1, na + 1)]
+    columns += [u[lag - j:len(u) - j] for j in range(1, nb + 1)]
+    return np.column_stack(columns), y[lag:]
+
+
+def arx_fit(u, y, na, nb):
+    matrix, target = _arx_matrix(u, y, na, nb)
+    return np.linalg.lstsq(matrix, target, rcond=None)[0]
+
+
+def arx_simulate(theta, na, nb, u, y_initial, bound):
+    """Free run over ``u`` from the measured ``y_initial`` (its last ``max(na, nb)`` values)."""
+    lag = max(na, nb)
+    y = np.empty(len(u))
+    y[:lag] = y_initial[-lag:]
+    for k in range(lag, len(u)):
+        value = theta[0] + theta[1:na + 1] @ y[k - na:k][::-1] + theta[na + 1:] @ u[k - nb:k][::-1]
+        y[k] = value if abs(value) < bound else np.nan
+        if not np.isfinite(y[k]):
+            y[k:] = np.nan
+            break
+    return y
+
+
+def _blocked_check(u, y, simulate_after_fit, lag):
+    """Mean free-run RMS over the two halves, each simulated by a model fitted on the other."""
+    half = len(y) // 2
+    folds = ((slice(0, half), slice(half, None)), (slice(half, None), slice(0, half)))
+    y_range = (y.min(), y.max())
+    errors = []
+    for fit_part, test_part in folds:
+        simulated = simulate_after_fit(u[fit_part], y[fit_part], u[test_part], y[test_part])
+        errors.append(rms(y[test_part][lag:], simulated[lag:], y_range))
+    return float(np.mean(errors))
+
+
+def _arx_orders(u, y, bound):
+    best = (np.inf, 1, 1)
+    for na in range(1, 11):
+        for nb in range(1, 11):
+            def run(u_fit, y_fit, u_test, y_test, na=na, nb=nb):
+                theta = arx_fit(u_fit, y_fit, na, nb)
+                return arx_simulate(theta, na, nb, u_test, y_test, bound)
+            with np.errstate(all="ignore"):
+                error = _blocked_check(u, y, run, max(na, nb))
+            if error < best[0]:
+                best = (error, na, nb)
+    return best[1:]
+
+
+def arx(name, parts):
+    u, y = parts["u_est"], parts["y_est"]
+    bound = 1e6 * max(1.0, np.max(np.abs(y)))
+    na, nb = ARX_ORDERS[name] or _arx_orders(u, y, bound)
+    started = time.process_time()
+    theta = arx_fit(u, y, na, nb)
+    seconds = time.process_time() - started
+    lag = max(na, nb)
+    u_run = np.concatenate([u[-lag:], parts["u_val"]])
+    with np.errstate(all="ignore"):
+        simulated = arx_simulate(theta, na, nb, u_run, y[-lag:], bound)[lag:]
+    return {"method": "ARX", "seed": "-", "rms": rms(parts["y_val"], simulated, (y.min(), y.max())),
+            "seconds": seconds, "model": f"na={na}, nb={nb}"}
+
+
+# -- FROLS -------------------------------------------------------------------------------------
+
+def frols(name, parts):
+    try:
+        from sysidentpy.basis_function import Polynomial
+        from sysidentpy.model_structure_selection import FROLS
+        from sysidentpy.parameter_estimation import LeastSquares
+    except ImportError:
+        return None
+    degree, ylag, xlag, n_terms = FROLS_ORDERS[name]
+    model = FROLS(order_selection=False, n_terms=n_terms, ylag=ylag, xlag=xlag,
+                  estimator=LeastSquares(), basis_function=Polynomial(degree=degree))
+    u, y = parts["u_est"][:, None], parts["y_est"][:, None]
+    started = time.process_time()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model.fit(X=u, y=y)
+    seconds = time.process_time() - started
+    lag = model.max_lag
+    u_run = np.concatenate([u[-lag:], parts["u_val"][:, None]])
+    y_run = np.concatenate([y[-lag:], np.zeros((len(parts["y_val"]), 1))])
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")
+        simulated = model.predict(X=u_run, y=y_run[:lag])[lag:, 0]
+    y_range = (parts["y_est"].min(), parts["y_est"].max())
+    return {"method": "FROLS", "seed": "-", "rms": rms(parts["y_val"], simulated, y_range),
+            "seconds": seconds,
+            "model": f"degree {degree}, y lags {ylag}, u lags {xlag}, {n_terms} terms"}
+
+
+# -- skgp_ehsi ---------------------------------------------------------------------------------
+
+def skgp(parts, settings_name, seed, settings=None):
+    from skgp_ehsi import GPSystemIdentifier
+
+    settings = SETTINGS[settings_name] if settings is None else settings
+    model = GPSystemIdentifier(random_state=seed, **settings)
+    u, y = parts["u_est"][:, None], parts["y_est"]
+    started = time.process_time()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model.fit(u, y)
+    seconds = time.process_time() - started
+    start = model.max_lag_ + 1
+    u_run = np.concatenate([u[-start:], parts["u_val"][:, None]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        simulated = model.predict(u_run, initial_output=y[-start:])[start:]
+    return {"method": f"skgp_ehsi {settings_name}", "seed": seed,
+            "rms": rms(parts["y_val"], simulated, (y.min(), y.max())), "seconds": seconds,
+            "model": model.expression_}
+
+
+# -- report ------------------------------------------------------------------------------------
+
+def summary(frame: pd.DataFrame) -> pd.DataFrame:
+    rows = []
+    for (record, method), group in frame.groupby(["record", "method"], sort=False):
+        values = group["rms"].to_numpy(float)
+        rows.append({
+            "record": record, "method": method, "runs": len(values),
+            "median": float(np.median(values)), "min": float(values.min()),
+            "max": float(values.max()), "diverged": int(np.sum(~np.isfinite(values))),
+            "seconds": float(group["seconds"].median()),
+        })
+    return pd.DataFrame(rows)
+
+
+def markdown(frame: pd.DataFrame, table: pd.DataFrame, command: str) -> str:
+    lines = [
+        "# Measured records: free-run RMS on the validation part",
+        "",
+        f"Written by `{command}` on {datetime.date.today()} "
+        f"(Python {platform.python_version()}, {platform.machine()}).",
+        "",
+        "Protocol: the module docstring of `benchmarks/measured.py`. RMS in the units of `y`; "
+        "median and range over the seeds; `diverged` counts runs whose free run left 100 "
+        "estimation ranges or turned non-finite; seconds are the median CPU time of one fit.",
+        "",
+        "| record | method | runs | median RMS | min | max | diverged | fit seconds |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for row in table.itertuples():
+        lines.append(f"| {row.record} | {row.method} | {row.runs} | {row.median:.4g} | "
+                     f"{row.min:.4g} | {row.max:.4g} | {row.diverged} | {row.seconds:.2f} |")
+    lines += ["", "## Models", ""]
+    for row in frame.itertuples():
+        model = str(row.model)
+        model = model if len(model) < 400 else model[:400] + " ..."
+        lines.append(f"- {row.record}, {row.method}, seed {row.seed}: `{model}`")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> pd.DataFrame:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--records", default=",".join(RECORDS))
+    parser.add_argument("--seeds", default="0,1,2,3,4")
+    parser.add_argument("--settings", default="default")
+    parser.add_argument("--n-jobs", type=int, default=2, help="fits run side by side")
+    parser.add_argument("--output", default=str(RESULTS / "measured.md"))
+    args = parser.parse_args(argv)
+    if not DATA.is_dir():
+        raise SystemExit(f"the measured records are not here: {DATA} is missing.")
+    from joblib import Parallel, delayed
+
+    records = args.records.split(",")
+    seeds = [int(s) for s in args.seeds.split(",")]
+    settings = args.settings.split(",")
+    rows = []
+    for name in records:
+        parts = load(name)
+        rows.append({"record": name, **arx(name, parts)})
+        result = frols(name, parts)
+        if result is not None:
+            rows.append({"record": name, **result})
+    jobs = [(name, setting, seed) for name in records for setting in settings for seed in seeds]
+    fitted = Parallel(n_jobs=args.n_jobs)(
+        delayed(skgp)(load(name), setting, seed) for name, setting, seed in jobs)
+    rows += [{"record": name, **row} for (name, _, _), row in zip(jobs, fitted, strict=True)]
+    frame = pd.DataFrame(rows)
+    frame["order"] = frame["record"].map(records.index)
+    frame = frame.sort_values("order", kind="stable").drop(columns="order")
+    table = summary(frame)
+    command = "python -m benchmarks.measured " + " ".join(argv or [])
+    output = Path(args.output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    output.write_text(markdown(frame, table, command.strip()))
+    output.with_suffix(".json").write_text(json.dumps(
+        frame.replace([np.inf], None).to_dict(orient="records"), indent=1))
+    print(table.to_string(index=False))
+    return frame
+
+
+if __name__ == "__main__":
+    main()

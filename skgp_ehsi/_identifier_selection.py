@@ -1,0 +1,157 @@
+"""The identifier's reported model: Pareto candidates refined by output error, ranked by free run.
+
+After evolution, the lowest-loss programs of the merged Pareto front are each made into a whole
+model (scaling folded in, simplified; for term models, terms that do not earn their place
+pruned), refined by their free-run error over the estimation records
+(:func:`~skgp_ehsi.gp.output_error.refine_by_simulation`), and ranked by free-run error: on
+the held-out tail of every record when ``validation_fraction`` is set (the evolution and the
+refinement never see it; the winner is then refined once more on the whole records), otherwise
+on the records themselves. A candidate must also stay inside the divergence band in free run
+on a longer input made of the estimation inputs' blocks in shuffled order (three times each
+record's length): one that leaves it is ranked after every candidate that does not.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._results import scaled_program
+from .gp.output_error import refine_by_simulation, simulation_sse
+from .gp.parallel import basis_evaluator
+from .gp.program import Program
+from .gp.simplify import simplify
+from .gp.simulation import (
+    SimulationLayout,
+    Trajectory,
+    make_simulation_data,
+    one_step_data,
+    output_band,
+    simulate,
+)
+from .gp.terms import prune_terms
+
+__all__ = ["Choice", "choose_model", "split_tails"]
+
+#: How many of the front's lowest-loss programs are refined and ranked.
+N_CANDIDATES = 5
+#: The stress input: each record's input cut into this many blocks, shuffled, three times over.
+N_STRESS_BLOCKS, STRESS_REPEATS = 10, 3
+#: A term goes when dropping it (weights refitted) raises the one-step squared error by less
+#: than this share of the target's variance.
+PRUNE_TOLERANCE = 1e-4
+
+
+@dataclass(frozen=True)
+class Choice:
+    """The reported program and the table of candidates it was chosen from."""
+
+    program: Program
+    rows: list[dict]
+
+
+def split_tails(trajectories: Sequence[Trajectory], fraction: float, max_lag: int):
+    """``(heads, tails)``: each record cut before its last ``fraction`` of samples; a tail
+    starts ``max_lag + 1`` samples early, so its free run starts from measured states."""
+    heads, tails = [], []
+    for r, t in enumerate(trajectories):
+        n_tail = round(fraction * t.n_samples)
+        cut = t.n_samples - n_tail
+        if n_tail < 1 or cut < max_lag + 2:
+            raise ValueError(
+                f"validation_fraction={fraction:g} leaves record {r} ({t.n_samples} samples) "
+                f"{cut} samples to fit and {n_tail} to validate; with {max_lag} lag(s) each "
+                f"part needs at least {max_lag + 2}."
+            )
+        heads.append(_piece(t, 0, cut))
+        tails.append(_piece(t, cut - max_lag - 1, t.n_samples))
+    return heads, tails
+
+
+def _piece(t: Trajectory, start: int, stop: int) -> Trajectory:
+    return Trajectory(t.y[start:stop], t.derivatives[:, start:stop], t.inputs[:, start:stop])
+
+
+def choose_model(
+    front: Sequence[tuple[Program, float, float, float]],
+    fitted: Sequence[Trajectory],
+    held_out: Sequence[Trajectory] | None,
+    layout: SimulationLayout,
+    *,
+    max_terms: int,
+    refine: bool,
+    divergence_margin: float,
+    engine: str,
+    random_state: np.random.Generator,
+) -> Choice:
+    """The candidate with the lowest free-run error (see the module docstring)."""
+    everything = list(fitted) + list(held_out or ())
+    band = output_band(everything, divergence_margin)
+    stress = _stress_runs(everything, layout, band, random_state)
+    fit_runs = make_simulation_data(fitted, layout, None, band=band)
+    test_runs = make_simulation_data(held_out, layout, None, band=band) if held_out else None
+    one_step = one_step_data(fitted, layout)
+    order = np.argsort([entry[1] for entry in front], kind="stable")[:N_CANDIDATES]
+    rows, programs = [], []
+    for index in order.tolist():
+        raw, loss, intercept, slope = front[index]
+        if max_terms > 1:
+            # Re-weighted from the terms themselves, so the model stays a flat weighted sum
+            # (the refinement below replaces the scaling the fitness found).
+            program = prune_terms(simplify(raw), max_terms,
+                                  basis_evaluator(one_step.rows, engine), one_step.y,
+                                  one_step.sample_weight, PRUNE_TOLERANCE)
+        else:
+            program = scaled_program(simplify(raw), intercept, slope)
+        before = simulation_sse(program, fit_runs, engine)
+        if refine:
+            program, after = refine_by_simulation(program, fit_runs, engine=engine)
+        else:
+            after = before
+        held = simulation_sse(program, test_runs, engine) if test_runs else np.nan
+        stable = simulate(program, 0.0, 1.0, stress, engine=engine) is not None
+        rows.append({"front_index": index, "size": program.size, "fitness_loss": loss,
+                     "free_run_sse": before, "refined_sse": after, "held_out_sse": held,
+                     "stable": stable})
+        programs.append(program)
+    key = "held_out_sse" if test_runs else "refined_sse"
+    ranks = np.array([row[key] for row in rows], dtype=float)
+    ranks = np.where(np.isnan(ranks), np.inf, ranks)
+    stable = np.array([row["stable"] for row in rows])
+    # Lexicographic: stable before unstable, then the error.
+    best = int(np.lexsort((ranks, ~stable))[0])
+    chosen = programs[best]
+    if test_runs and refine:
+        whole = make_simulation_data(_joined(fitted, held_out, layout.max_lag), layout, None,
+                                     band=band)
+        chosen, _ = refine_by_simulation(chosen, whole, engine=engine)
+    for k, row in enumerate(rows):
+        row["chosen"] = k == best
+    return Choice(chosen, rows)
+
+
+def _stress_runs(records: Sequence[Trajectory], layout: SimulationLayout, band, rng):
+    """Free runs on the records' inputs shuffled by blocks, from each record's first state."""
+    runs = []
+    for t in records:
+        blocks = np.array_split(np.arange(t.n_samples), min(N_STRESS_BLOCKS, t.n_samples))
+        order = np.concatenate([
+            np.concatenate([blocks[k] for k in rng.permutation(len(blocks))])
+            for _ in range(STRESS_REPEATS)
+        ])
+        order[: layout.max_lag + 1] = np.arange(layout.max_lag + 1)  # the measured start
+        runs.append(Trajectory(t.y[order], t.derivatives[:, order], t.inputs[:, order]))
+    return make_simulation_data(runs, layout, None, band=band)
+
+
+def _joined(heads, tails, max_lag: int) -> list[Trajectory]:
+    """The records again, from their heads and tails (which overlap by ``max_lag + 1``)."""
+    overlap = max_lag + 1
+    return [
+        Trajectory(np.concatenate([h.y, t.y[overlap:]]),
+                   np.concatenate([h.derivatives, t.derivatives[:, overlap:]], axis=1),
+                   np.concatenate([h.inputs, t.inputs[:, overlap:]], axis=1))
+        for h, t in zip(heads, tails, strict=True)
+    ]

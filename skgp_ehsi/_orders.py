@@ -1,0 +1,101 @@
+"""``output_lags="auto"`` / ``input_lags="auto"``: orders from a blocked free-run check.
+
+For every pair of lags in the grid, a model linear in the identifier's own regressors (the
+output, its derivatives, the inputs and the lags, with an intercept, by least squares) is
+fitted on the first half of every estimation record and simulated in free run on the second
+half, and the other way round. The score is the mean of the two RMS errors (a diverged run
+scores infinity). The orders kept are the smallest (fewest lags in total, then fewest output
+lags) whose score is within ``ORDER_TOLERANCE`` of the best (plus a millionth of the
+divergence band, for records without noise), because the evolved terms add what a linear
+model lacks, and every lag widens the search. Only the data passed to ``fit``
+is used (with ``validation_fraction``, only the part evolution sees).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from .gp.output_error import simulation_sse
+from .gp.parallel import basis_evaluator
+from .gp.primitives import FunctionSet
+from .gp.program import Program, feature_code
+from .gp.simulation import SimulationLayout, Trajectory, make_simulation_data, one_step_data
+from .gp.terms import weigh_terms
+
+__all__ = ["MAX_AUTO_LAG", "ORDER_TOLERANCE", "choose_orders"]
+
+#: The grid: 0 .. MAX_AUTO_LAG lags of the output and of every input.
+MAX_AUTO_LAG = 8
+#: Orders within this relative margin of the best score count as equally good.
+ORDER_TOLERANCE = 0.05
+
+_LINEAR = FunctionSet.from_names(["add", "mul"])
+
+
+def _linear_program(n_features: int) -> Program:
+    codes = [0] * (n_features - 1) + [feature_code(i) for i in range(n_features)]
+    return Program(codes, [0.0] * len(codes), _LINEAR)
+
+
+def _fit_linear(layout: SimulationLayout, fitted: Sequence[Trajectory]) -> Program | None:
+    data = one_step_data(fitted, layout)
+    weighed = weigh_terms(_linear_program(layout.n_features), layout.n_features,
+                          basis_evaluator(data.rows, "numpy"), data.y, data.sample_weight)
+    return None if weighed is None else weighed[0]
+
+
+def _halves(records: Sequence[Trajectory], max_lag: int) -> tuple[list, list] | None:
+    first, second = [], []
+    for t in records:
+        half = t.n_samples // 2
+        if half < max_lag + 2 or t.n_samples - half < max_lag + 2:
+            return None
+        first.append(Trajectory(t.y[:half], t.derivatives[:, :half], t.inputs[:, :half]))
+        second.append(Trajectory(t.y[half:], t.derivatives[:, half:], t.inputs[:, half:]))
+    return first, second
+
+
+def blocked_score(layout: SimulationLayout, records: Sequence[Trajectory], band) -> float:
+    """Mean free-run RMS of the linear model, fitted on each half and run on the other."""
+    halves = _halves(records, layout.max_lag)
+    if halves is None:
+        return np.inf
+    errors = []
+    for fit_part, test_part in (halves, halves[::-1]):
+        program = _fit_linear(layout, fit_part)
+        if program is None:
+            return np.inf
+        runs = make_simulation_data(test_part, layout, None, band=band)
+        with np.errstate(all="ignore"):
+            sse = simulation_sse(program, runs)
+        errors.append(np.sqrt(sse / runs.n_steps))
+    return float(np.mean(errors))
+
+
+def choose_orders(
+    make_layout: Callable[[int, int], SimulationLayout],
+    records: Sequence[Trajectory],
+    band: tuple[float, float],
+    output_lags: int | None,
+    input_lags: int | None,
+) -> tuple[int, int, list[dict]]:
+    """``(output_lags, input_lags, table)``; a given (not None) order stays fixed."""
+    output_grid = range(MAX_AUTO_LAG + 1) if output_lags is None else [output_lags]
+    input_grid = range(MAX_AUTO_LAG + 1) if input_lags is None else [input_lags]
+    table = [
+        {"output_lags": p, "input_lags": q,
+         "free_run_rms": blocked_score(make_layout(p, q), records, band)}
+        for p in output_grid for q in input_grid
+    ]
+    scores = np.array([row["free_run_rms"] for row in table])
+    if not np.isfinite(scores).any():
+        p, q = min((row["output_lags"], row["input_lags"]) for row in table)
+        return p, q, table
+    low, high = band
+    # Differences below a millionth of the band are rounding, not better dynamics.
+    threshold = (1.0 + ORDER_TOLERANCE) * scores[np.isfinite(scores)].min() + 1e-6 * (high - low)
+    good = [row for row, s in zip(table, scores, strict=True) if s <= threshold]
+    chosen = min(good, key=lambda r: (r["output_lags"] + r["input_lags"], r["output_lags"]))
+    return chosen["output_lags"], chosen["input_lags"], table

@@ -1,0 +1,207 @@
+"""Linear-in-parameters models: a program read as a weighted sum of evolved terms.
+
+A program's *terms* are the subtrees left when its root is split at ``add`` and ``sub`` nodes,
+breadth first, until ``max_terms`` terms hold features (pure-constant terms are absorbed by the
+intercept). A term ``c * X`` or ``X * c`` contributes its *basis* ``X`` and a weight slot; any
+other term is its own basis. The weights and an intercept are fitted by least squares over the
+bases, so every term gets its own coefficient (multi-gene GP, Searson 2010; GP with orthogonal
+least squares, Madar, Abonyi & Szeifert 2005), where linear scaling gives the whole tree one.
+
+The fitted model is written back as a program (Lamarckian): ``b + w1*X1 + ... + wk*Xk`` with
+the sum balanced, which splits into the very same bases again, so a program keeps its shape
+from one generation to the next and the usual tree operators act on terms as genes (crossover
+at a ``w*X`` node swaps a term, inside it changes one). Bases that are constant on the data,
+duplicates of earlier ones, or whose least-squares weight is zero are dropped.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from .primitives import FunctionSet
+from .program import CONSTANT, Program
+
+__all__ = ["TERM_FUNCTIONS", "fit_weights", "prune_terms", "term_bases", "weigh_terms",
+           "weighted_program"]
+
+# The primitives a weighted sum is written with; a term model needs both in its library.
+TERM_FUNCTIONS = ("add", "mul")
+# Relative size, against the largest singular value of the scaled bases, below which a
+# direction of the basis space is treated as missing (collinear bases share no weight).
+_RCOND = 1e-10
+
+
+def _code(function_set: FunctionSet, name: str) -> int:
+    try:
+        return function_set.code(name)
+    except KeyError:
+        return -100  # matches no node
+
+
+def term_bases(program: Program, max_terms: int) -> list[tuple[int, int]]:
+    """``(start, end)`` node ranges of the bases of ``program``'s terms, in prefix order."""
+    codes = program.codes.tolist()
+    function_set = program.function_set
+    add, sub, mul = (_code(function_set, n) for n in ("add", "sub", "mul"))
+    # features_before[i]: feature nodes among the first i; a range holds features iff it grows.
+    features_before = [0, *np.cumsum(program.codes <= -2).tolist()]
+
+    def has_features(start: int, end: int) -> bool:
+        return features_before[end] > features_before[start]
+
+    terms = [(0, program.size)]
+    n_with_features = int(has_features(0, program.size))
+    while n_with_features < max_terms:
+        splittable = next((k for k, (s, _) in enumerate(terms) if codes[s] in (add, sub)), None)
+        if splittable is None:
+            break
+        start, end = terms[splittable]
+        middle = program.subtree_end(start + 1)
+        terms[splittable:splittable + 1] = [(start + 1, middle), (middle, end)]
+        n_with_features += has_features(start + 1, middle) + has_features(middle, end) - 1
+    bases, seen = [], set()
+    for start, end in terms:
+        if not has_features(start, end):
+            continue
+        if codes[start] == mul:
+            middle = program.subtree_end(start + 1)
+            if codes[start + 1] == CONSTANT:
+                start, end = middle, end
+            elif codes[middle] == CONSTANT and middle + 1 == end:
+                start, end = start + 1, middle
+        # A repeated basis would share its weight with its copy: it is one term.
+        key = (program.codes[start:end].tobytes(), program.constants[start:end].tobytes())
+        if key not in seen:
+            seen.add(key)
+            bases.append((start, end))
+    return bases
+
+
+def fit_weights(
+    outputs: np.ndarray, y: np.ndarray, sample_weight: np.ndarray
+) -> tuple[float, np.ndarray]:
+    """Weighted least-squares ``(intercept, weights)`` of ``y`` on the rows of ``outputs``.
+
+    The bases are centred and scaled to unit norm first, so the solution does not depend on
+    their units; a direction that carries less than ``1e-10`` of the largest singular value
+    gets no weight (collinear or duplicate bases share one weight, the rest get 0). Sums use
+    ``einsum``, not BLAS, so the weights are the same bits in any process.
+    """
+    total = np.sum(sample_weight)
+    means = np.einsum("kn,n->k", outputs, sample_weight) / total
+    mean_y = float(np.sum(sample_weight * y) / total)
+    root_weight = np.sqrt(sample_weight)
+    centred = (outputs - means[:, None]) * root_weight
+    norms = np.sqrt(np.einsum("kn,kn->k", centred, centred))
+    usable = np.isfinite(norms) & (norms > 1e-300)
+    weights = np.zeros(outputs.shape[0])
+    if usable.any():
+        scaled = centred[usable] / norms[usable, None]
+        gram = np.einsum("kn,jn->kj", scaled, scaled)
+        moment = np.einsum("kn,n->k", scaled, root_weight * (y - mean_y))
+        solution = np.linalg.lstsq(gram, moment, rcond=_RCOND)[0]
+        weights[usable] = solution / norms[usable]
+    weights[~np.isfinite(weights)] = 0.0
+    return mean_y - float(weights @ means), weights
+
+
+def weighted_program(
+    program: Program, bases: Sequence[tuple[int, int]], weights: Sequence[float],
+    intercept: float,
+) -> Program:
+    """``intercept + sum w_i * basis_i`` as one program; zero weights are left out.
+
+    The sum is balanced (depth grows with the logarithm of the number of terms), and its
+    intercept comes first, so :func:`term_bases` finds these very bases in it.
+    """
+    function_set = program.function_set
+    add, mul = function_set.code("add"), function_set.code("mul")
+    pieces = [
+        ([mul, CONSTANT, *program.codes[s:e]], [0.0, float(w), *program.constants[s:e]])
+        for (s, e), w in zip(bases, weights, strict=True) if w != 0.0
+    ]
+
+    def balanced(items):
+        if len(items) == 1:
+            return items[0]
+        half = len(items) // 2
+        (left_codes, left_constants), (right_codes, right_constants) = (
+            balanced(items[:half]), balanced(items[half:]))
+        return [add, *left_codes, *right_codes], [0.0, *left_constants, *right_constants]
+
+    if not pieces:
+        return Program([CONSTANT], [float(intercept)], function_set, validate=False)
+    codes, constants = balanced(pieces)
+    if intercept != 0.0:
+        codes, constants = [add, CONSTANT, *codes], [0.0, float(intercept), *constants]
+    return Program(np.array(codes, dtype=np.int32), np.array(constants, dtype=np.float64),
+                   function_set, validate=False)
+
+
+def weigh_terms(
+    program: Program,
+    max_terms: int,
+    basis_outputs: Callable[[list[Program]], np.ndarray],
+    y: np.ndarray,
+    sample_weight: np.ndarray,
+) -> tuple[Program, np.ndarray] | None:
+    """``program`` rewritten with least-squares weights, and its prediction on the data.
+
+    ``basis_outputs`` evaluates a list of programs into an array of shape (k, n_samples). None
+    when a basis is not finite on the data (the caller scores the program as invalid).
+    """
+    bases = term_bases(program, max_terms)
+    if not bases:
+        value = float(np.sum(sample_weight * y) / np.sum(sample_weight))
+        return weighted_program(program, [], [], value), np.full(y.shape, value)
+    outputs = basis_outputs([program.subtree(s) for s, _ in bases])
+    if not np.all(np.isfinite(outputs)):
+        return None
+    with np.errstate(all="ignore"):
+        intercept, weights = fit_weights(outputs, y, sample_weight)
+        prediction = intercept + weights @ outputs
+    return weighted_program(program, bases, weights, intercept), prediction
+
+
+def prune_terms(
+    program: Program,
+    max_terms: int,
+    basis_outputs: Callable[[list[Program]], np.ndarray],
+    y: np.ndarray,
+    sample_weight: np.ndarray,
+    tolerance: float,
+) -> Program:
+    """``program`` without the terms that do not earn their place, weights refitted.
+
+    Backward elimination: the term whose removal raises the weighted sum of squared errors
+    least goes, as long as that rise is below ``tolerance`` times the sum of squares of ``y``
+    about its mean (a share of the variance to explain), and a term is never dropped if that
+    leaves none.
+    """
+    bases = term_bases(program, max_terms)
+    if len(bases) < 2:
+        return program
+    outputs = basis_outputs([program.subtree(s) for s, _ in bases])
+    if not np.all(np.isfinite(outputs)):
+        return program
+    mean_y = np.sum(sample_weight * y) / np.sum(sample_weight)
+    budget = tolerance * float(np.sum(sample_weight * (y - mean_y) ** 2))
+
+    def sse(keep):
+        intercept, weights = fit_weights(outputs[keep], y, sample_weight)
+        residual = y - intercept - weights @ outputs[keep]
+        return float(np.sum(sample_weight * residual * residual)), intercept, weights
+
+    keep = list(range(len(bases)))
+    with np.errstate(all="ignore"):
+        best, intercept, weights = sse(keep)
+        while len(keep) > 1:
+            trials = [(sse([k for k in keep if k != drop]), drop) for drop in keep]
+            (error, trial_intercept, trial_weights), drop = min(trials, key=lambda t: t[0][0])
+            if not error - best < budget:
+                break
+            keep.remove(drop)
+            intercept, weights = trial_intercept, trial_weights
+    return weighted_program(program, [bases[k] for k in keep], weights, intercept)
