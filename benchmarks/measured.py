@@ -61,9 +61,12 @@ FROLS_ORDERS = {
 ARX_ORDERS = {"hydraulic_actuator": (3, 3), "ball_beam": None, "dryer": (8, 10),
               "flutter": (1, 4), "gas_furnace": (2, 3), "coupled_drives": (6, 1)}
 DIVERGED_RANGES = 100.0
+# "default": the estimator's defaults, on the compiled engine (the same search, faster).
+# "terms": the settings docs/system_identification.md recommends for measured records.
 SETTINGS = {
-    "default": {},
-    "default_compiled": {"engine": "compiled"},
+    "default": {"engine": "compiled"},
+    "terms": {"engine": "compiled", "output_lags": "auto", "input_lags": "auto",
+              "max_terms": 8, "refine_by_free_run": True},
 }
 
 
@@ -256,7 +259,7 @@ def main(argv=None) -> pd.DataFrame:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--records", default=",".join(RECORDS))
     parser.add_argument("--seeds", default="0,1,2,3,4")
-    parser.add_argument("--settings", default="default")
+    parser.add_argument("--settings", default="default,terms")
     parser.add_argument("--n-jobs", type=int, default=2, help="fits run side by side")
     parser.add_argument("--output", default=str(RESULTS / "measured.md"))
     args = parser.parse_args(argv)

@@ -47,6 +47,7 @@ from .gp.runs import best_run, run_independent
 from .gp.schedule import run_with_switch
 from .gp.simplify import simplify
 from .gp.simulation import SimulationLayout, make_simulation_data, one_step_data, output_band
+from .gp.terms import linear_program
 
 __all__ = ["GPSystemIdentifier"]
 
@@ -474,6 +475,8 @@ engine, random_state, verbose
         data = one_step_data(trajectories, layout)
         seeds = parse_seed_programs(self.seed_programs, names, config.function_set,
                                     config.max_depth, config.max_size)
+        if config.max_terms > 1:  # prior knowledge: the model linear in the regressors
+            seeds.append(linear_program(config.function_set, layout.n_features))
         with progress_reporter(self.verbose, self.n_runs, config.generations) as report:
             common = dict(seeds=seeds, n_jobs=self.n_jobs, callback_factory=report)
             if self.fitness == "one_step":

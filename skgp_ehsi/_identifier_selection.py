@@ -2,13 +2,14 @@
 
 After evolution, the lowest-loss programs of the merged Pareto front are each made into a whole
 model (scaling folded in, simplified; for term models, terms that do not earn their place
-pruned), refined by their free-run error over the estimation records
-(:func:`~skgp_ehsi.gp.output_error.refine_by_simulation`), and ranked by free-run error: on
-the held-out tail of every record when ``validation_fraction`` is set (the evolution and the
-refinement never see it; the winner is then refined once more on the whole records), otherwise
-on the records themselves. A candidate must also stay inside the divergence band in free run
-on a longer input made of the estimation inputs' blocks in shuffled order (three times each
-record's length): one that leaves it is ranked after every candidate that does not.
+pruned by :func:`~skgp_ehsi.gp.terms.prune_terms`), refined by their free-run error over the
+estimation records (:func:`~skgp_ehsi.gp.output_error.refine_by_simulation`), and ranked by
+free-run error: on the held-out tail of every record when ``validation_fraction`` is set
+(the evolution and the refinement never see it; the winner is then refined once more on the
+whole records), otherwise on the records themselves. A candidate must also stay inside the
+divergence band in free run on a longer input made of the estimation inputs' blocks in
+shuffled order (three times each record's length): one that leaves it is ranked after every
+candidate that does not.
 """
 
 from __future__ import annotations
@@ -39,9 +40,6 @@ __all__ = ["Choice", "choose_model", "split_tails"]
 N_CANDIDATES = 5
 #: The stress input: each record's input cut into this many blocks, shuffled, three times over.
 N_STRESS_BLOCKS, STRESS_REPEATS = 10, 3
-#: A term goes when dropping it (weights refitted) raises the one-step squared error by less
-#: than this share of the target's variance.
-PRUNE_TOLERANCE = 1e-4
 
 
 @dataclass(frozen=True)
@@ -102,7 +100,7 @@ def choose_model(
             # (the refinement below replaces the scaling the fitness found).
             program = prune_terms(simplify(raw), max_terms,
                                   basis_evaluator(one_step.rows, engine), one_step.y,
-                                  one_step.sample_weight, PRUNE_TOLERANCE)
+                                  one_step.sample_weight)
         else:
             program = scaled_program(simplify(raw), intercept, slope)
         before = simulation_sse(program, fit_runs, engine)

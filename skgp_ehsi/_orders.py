@@ -20,9 +20,9 @@ import numpy as np
 from .gp.output_error import simulation_sse
 from .gp.parallel import basis_evaluator
 from .gp.primitives import FunctionSet
-from .gp.program import Program, feature_code
+from .gp.program import Program
 from .gp.simulation import SimulationLayout, Trajectory, make_simulation_data, one_step_data
-from .gp.terms import weigh_terms
+from .gp.terms import linear_program, weigh_terms
 
 __all__ = ["MAX_AUTO_LAG", "ORDER_TOLERANCE", "choose_orders"]
 
@@ -34,14 +34,11 @@ ORDER_TOLERANCE = 0.05
 _LINEAR = FunctionSet.from_names(["add", "mul"])
 
 
-def _linear_program(n_features: int) -> Program:
-    codes = [0] * (n_features - 1) + [feature_code(i) for i in range(n_features)]
-    return Program(codes, [0.0] * len(codes), _LINEAR)
-
-
 def _fit_linear(layout: SimulationLayout, fitted: Sequence[Trajectory]) -> Program | None:
+    """The model linear in the layout's regressors, by one-step least squares; None if a
+    regressor is not finite."""
     data = one_step_data(fitted, layout)
-    weighed = weigh_terms(_linear_program(layout.n_features), layout.n_features,
+    weighed = weigh_terms(linear_program(_LINEAR, layout.n_features), layout.n_features,
                           basis_evaluator(data.rows, "numpy"), data.y, data.sample_weight)
     return None if weighed is None else weighed[0]
 

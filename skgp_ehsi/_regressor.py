@@ -26,10 +26,11 @@ from ._results import (
 from ._scaling_terms import supported_scaling
 from ._validation import check_error_is_finite, validate_fit_input, validate_predict_input
 from .gp.evaluate import evaluate, feature_rows
-from .gp.parallel import FitData
+from .gp.parallel import FitData, basis_evaluator
 from .gp.primitives import DEFAULT_FUNCTION_SET
 from .gp.runs import best_run, run_independent
 from .gp.simplify import simplify
+from .gp.terms import prune_terms
 
 __all__ = ["FitInterruptedWarning", "GPRegressor", "NonFinitePredictionWarning"]
 
@@ -358,6 +359,10 @@ class GPRegressor(RegressorMixin, BaseEstimator):
             evaluate(program, data.rows), data.y, data.sample_weight, intercept, slope
         )
         program = simplify(program)  # the same outputs, without evolution's dead weight
+        if self.max_terms > 1:  # and without the terms that do not earn their place
+            program = prune_terms(program, self.max_terms,
+                                  basis_evaluator(data.rows, "numpy"), data.y,
+                                  data.sample_weight)
         self.program_ = scaled_program(program, intercept, slope)
         # Kept for the JSON export, which records the scaling apart from the program.
         self._linear_scaling = (program, float(intercept), float(slope))

@@ -1,9 +1,10 @@
 """Linear-in-parameters models: a program read as a weighted sum of evolved terms.
 
 A program's *terms* are the subtrees left when its root is split at ``add`` and ``sub`` nodes,
-breadth first, until ``max_terms`` terms hold features (pure-constant terms are absorbed by the
-intercept). A term ``c * X`` or ``X * c`` contributes its *basis* ``X`` and a weight slot; any
-other term is its own basis. The weights and an intercept are fitted by least squares over the
+leftmost first, until ``max_terms`` terms hold features (pure-constant terms are absorbed by
+the intercept). Constant factors and divisors on top of a term (``c * X``, ``X * c``,
+``X / c``) are absorbed by its weight, so ``c * (a + b)`` splits into ``a`` and ``b``; what is
+left of a term is its *basis*. The weights and an intercept are fitted by least squares over the
 bases, so every term gets its own coefficient (multi-gene GP, Searson 2010; GP with orthogonal
 least squares, Madar, Abonyi & Szeifert 2005), where linear scaling gives the whole tree one.
 
@@ -23,11 +24,19 @@ import numpy as np
 from .primitives import FunctionSet
 from .program import CONSTANT, Program
 
-__all__ = ["TERM_FUNCTIONS", "fit_weights", "prune_terms", "term_bases", "weigh_terms",
-           "weighted_program"]
+__all__ = ["MAX_AMPLIFICATION", "PRUNE_TOLERANCE", "TERM_FUNCTIONS", "fit_weights",
+           "linear_program", "prune_terms", "term_bases", "weigh_terms", "weighted_program"]
 
 # The primitives a weighted sum is written with; a term model needs both in its library.
 TERM_FUNCTIONS = ("add", "mul")
+#: Terms that add up to more than this many times the target's size cancel each other out (an
+#: intercept of 1e7 against a term of -1e7 for an output of 5): a numerically fragile model that
+#: breaks on new inputs (SYSID_NOTES 10). Linear models of the six measured records of the
+#: benchmarks, at 0 to 8 lags, reach 1 to 117.
+MAX_AMPLIFICATION = 1e3
+#: Default of :func:`prune_terms`: a term whose removal costs less than this share of the
+#: target's variance goes (R^2 falls by at most that much in all).
+PRUNE_TOLERANCE = 1e-5
 # Relative size, against the largest singular value of the scaled bases, below which a
 # direction of the basis space is treated as missing (collinear bases share no weight).
 _RCOND = 1e-10
@@ -44,33 +53,41 @@ def term_bases(program: Program, max_terms: int) -> list[tuple[int, int]]:
     """``(start, end)`` node ranges of the bases of ``program``'s terms, in prefix order."""
     codes = program.codes.tolist()
     function_set = program.function_set
-    add, sub, mul = (_code(function_set, n) for n in ("add", "sub", "mul"))
+    add, sub, mul, div = (_code(function_set, n) for n in ("add", "sub", "mul", "div"))
     # features_before[i]: feature nodes among the first i; a range holds features iff it grows.
     features_before = [0, *np.cumsum(program.codes <= -2).tolist()]
 
     def has_features(start: int, end: int) -> bool:
         return features_before[end] > features_before[start]
 
-    terms = [(0, program.size)]
-    n_with_features = int(has_features(0, program.size))
+    def stripped(start: int, end: int) -> tuple[int, int]:
+        """The range without constant factors and divisors at its top (a weight absorbs
+        them)."""
+        while codes[start] in (mul, div) and end - start > 2:
+            middle = program.subtree_end(start + 1)
+            if codes[start] == mul and codes[start + 1] == CONSTANT:
+                start = middle
+            elif codes[middle] == CONSTANT and middle + 1 == end:
+                start, end = start + 1, middle
+            else:
+                break
+        return start, end
+
+    terms = [stripped(0, program.size)]
+    n_with_features = int(has_features(*terms[0]))
     while n_with_features < max_terms:
         splittable = next((k for k, (s, _) in enumerate(terms) if codes[s] in (add, sub)), None)
         if splittable is None:
             break
         start, end = terms[splittable]
         middle = program.subtree_end(start + 1)
-        terms[splittable:splittable + 1] = [(start + 1, middle), (middle, end)]
-        n_with_features += has_features(start + 1, middle) + has_features(middle, end) - 1
+        left, right = stripped(start + 1, middle), stripped(middle, end)
+        terms[splittable:splittable + 1] = [left, right]
+        n_with_features += has_features(*left) + has_features(*right) - 1
     bases, seen = [], set()
     for start, end in terms:
         if not has_features(start, end):
             continue
-        if codes[start] == mul:
-            middle = program.subtree_end(start + 1)
-            if codes[start + 1] == CONSTANT:
-                start, end = middle, end
-            elif codes[middle] == CONSTANT and middle + 1 == end:
-                start, end = start + 1, middle
         # A repeated basis would share its weight with its copy: it is one term.
         key = (program.codes[start:end].tobytes(), program.constants[start:end].tobytes())
         if key not in seen:
@@ -140,6 +157,14 @@ def weighted_program(
                    function_set, validate=False)
 
 
+def linear_program(function_set: FunctionSet, n_features: int) -> Program:
+    """``x0 + x1 + ... `` over every feature: weighed, the model linear in the regressors."""
+    add = function_set.code("add")
+    codes = [add] * (n_features - 1) + [-2 - i for i in range(n_features)]
+    return Program(np.array(codes, dtype=np.int32), np.zeros(len(codes)), function_set,
+                   validate=False)
+
+
 def weigh_terms(
     program: Program,
     max_terms: int,
@@ -150,7 +175,9 @@ def weigh_terms(
     """``program`` rewritten with least-squares weights, and its prediction on the data.
 
     ``basis_outputs`` evaluates a list of programs into an array of shape (k, n_samples). None
-    when a basis is not finite on the data (the caller scores the program as invalid).
+    when a basis is not finite on the data, or when the weighted terms cancel each other: their
+    summed sizes (``|b| + sum |w_i| rms(X_i)``) exceed ``MAX_AMPLIFICATION`` times the target's
+    root mean square (the caller scores the program as invalid).
     """
     bases = term_bases(program, max_terms)
     if not bases:
@@ -162,6 +189,9 @@ def weigh_terms(
     with np.errstate(all="ignore"):
         intercept, weights = fit_weights(outputs, y, sample_weight)
         prediction = intercept + weights @ outputs
+        sizes = abs(intercept) + np.abs(weights) @ np.sqrt(np.mean(outputs * outputs, axis=1))
+    if not sizes <= MAX_AMPLIFICATION * max(float(np.sqrt(np.mean(y * y))), 1e-300):
+        return None
     return weighted_program(program, bases, weights, intercept), prediction
 
 
@@ -171,7 +201,7 @@ def prune_terms(
     basis_outputs: Callable[[list[Program]], np.ndarray],
     y: np.ndarray,
     sample_weight: np.ndarray,
-    tolerance: float,
+    tolerance: float = PRUNE_TOLERANCE,
 ) -> Program:
     """``program`` without the terms that do not earn their place, weights refitted.
 

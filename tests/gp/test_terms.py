@@ -128,3 +128,12 @@ def test_a_term_model_fit_is_reproducible_and_prints_its_weights():
     second = GPRegressor(**settings).fit(X, y)
     assert first.expression_ == second.expression_
     assert first.score(X, y) > 0.9
+
+
+def test_terms_that_cancel_each_other_make_the_program_invalid():
+    X, rows = _data()
+    y = X[:, 1]  # reachable only as 5e5 * (1 + 1e-6 x1)^2 - 5e5: a cancellation
+    outputs = basis_evaluator(rows, "numpy")
+    fragile = _program("(1 + 0.000001 * x1) * (1 + 0.000001 * x1)")
+    assert weigh_terms(fragile, 3, outputs, y, np.ones_like(y)) is None
+    assert weigh_terms(_program("x1 * 1.5"), 3, outputs, y, np.ones_like(y)) is not None
