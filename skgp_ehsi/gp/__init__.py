@@ -9,10 +9,11 @@ Its modules, in the order data flows through them:
 - ``intervals``: interval arithmetic on the training box (poles between the samples);
 - ``init``, ``variation``, ``selection``: initial trees, crossover and mutations, parents;
 - ``evaluate``: the interpreter and its reverse-mode Jacobian;
-- ``fitness``, ``constants``: metrics, linear scaling, least-squares constant fitting;
+- ``fitness``, ``constants``, ``terms``: metrics, linear scaling, least-squares constant
+  fitting, and models linear in their parameters (a weight per term);
 - ``parallel``, ``scatter``: scoring a generation serially or in joblib/dask batches;
-- ``simulation``, ``schedule``: simulation-error fitness and the one-step-then-simulation
-  switch;
+- ``simulation``, ``schedule``, ``output_error``: simulation-error fitness, the
+  one-step-then-simulation switch, and constants refined by the simulation error;
 - ``pareto``, ``evolution``, ``runs``: the archive of the front, the generation loop, and
   independent runs with the best kept.
 

@@ -170,6 +170,9 @@ def basis_evaluator(rows: np.ndarray, engine: str):
             evaluator.release(output)
         return block
 
+    # The features' part of gp.terms.data_scale, computed once per data.
+    finite = np.abs(np.asarray(rows))
+    outputs.feature_scale = float(np.max(finite[np.isfinite(finite)], initial=0.0))
     return outputs
 
 

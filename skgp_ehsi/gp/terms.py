@@ -24,7 +24,7 @@ import numpy as np
 from .primitives import FunctionSet
 from .program import CONSTANT, Program
 
-__all__ = ["MAX_AMPLIFICATION", "PRUNE_TOLERANCE", "TERM_FUNCTIONS", "fit_weights",
+__all__ = ["MAX_AMPLIFICATION", "MAX_CONSTANT", "PRUNE_TOLERANCE", "TERM_FUNCTIONS", "fit_weights",
            "linear_program", "prune_terms", "term_bases", "weigh_terms", "weighted_program"]
 
 # The primitives a weighted sum is written with; a term model needs both in its library.
@@ -34,6 +34,10 @@ TERM_FUNCTIONS = ("add", "mul")
 #: breaks on new inputs (SYSID_NOTES 10). Linear models of the six measured records of the
 #: benchmarks, at 0 to 8 lags, reach 1 to 117.
 MAX_AMPLIFICATION = 1e3
+#: Constants inside a term may reach this many times the data's scale (1 plus the largest
+#: magnitude among the features and the target): far beyond any physical coefficient of
+#: data on that scale, far below the 1e26 of a ``tanh`` used as a switch.
+MAX_CONSTANT = 1e6
 #: Default of :func:`prune_terms`: a term whose removal costs less than this share of the
 #: target's variance goes (R^2 falls by at most that much in all).
 PRUNE_TOLERANCE = 1e-5
@@ -157,8 +161,15 @@ def weighted_program(
                    function_set, validate=False)
 
 
+def data_scale(basis_outputs: Callable, y: np.ndarray) -> float:
+    """1 plus the largest magnitude among the features (``basis_outputs.feature_scale``, where
+    the evaluator knows it) and the target."""
+    features = getattr(basis_outputs, "feature_scale", 0.0)
+    return 1.0 + max(features, float(np.max(np.abs(y), initial=0.0)))
+
+
 def linear_program(function_set: FunctionSet, n_features: int) -> Program:
-    """``x0 + x1 + ... `` over every feature: weighed, the model linear in the regressors."""
+    """``x0 + x1 + ...`` over every feature: weighed, the model linear in the regressors."""
     add = function_set.code("add")
     codes = [add] * (n_features - 1) + [-2 - i for i in range(n_features)]
     return Program(np.array(codes, dtype=np.int32), np.zeros(len(codes)), function_set,
@@ -175,14 +186,20 @@ def weigh_terms(
     """``program`` rewritten with least-squares weights, and its prediction on the data.
 
     ``basis_outputs`` evaluates a list of programs into an array of shape (k, n_samples). None
-    when a basis is not finite on the data, or when the weighted terms cancel each other: their
-    summed sizes (``|b| + sum |w_i| rms(X_i)``) exceed ``MAX_AMPLIFICATION`` times the target's
-    root mean square (the caller scores the program as invalid).
+    (the caller scores the program as invalid) when a constant inside a basis exceeds
+    ``MAX_CONSTANT`` times the data's scale (a switch such as ``tanh(1e26 * x)``, not a
+    physical coefficient), when a basis is not finite on the data, or when the weighted terms
+    cancel each other: their summed sizes (``|b| + sum |w_i| rms(X_i)``) exceed
+    ``MAX_AMPLIFICATION`` times the target's root mean square.
     """
     bases = term_bases(program, max_terms)
     if not bases:
         value = float(np.sum(sample_weight * y) / np.sum(sample_weight))
         return weighted_program(program, [], [], value), np.full(y.shape, value)
+    inner = np.concatenate([program.constants[s:e][program.codes[s:e] == CONSTANT]
+                            for s, e in bases])
+    if inner.size and np.max(np.abs(inner)) > MAX_CONSTANT * data_scale(basis_outputs, y):
+        return None
     outputs = basis_outputs([program.subtree(s) for s, _ in bases])
     if not np.all(np.isfinite(outputs)):
         return None

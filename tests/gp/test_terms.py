@@ -137,3 +137,11 @@ def test_terms_that_cancel_each_other_make_the_program_invalid():
     fragile = _program("(1 + 0.000001 * x1) * (1 + 0.000001 * x1)")
     assert weigh_terms(fragile, 3, outputs, y, np.ones_like(y)) is None
     assert weigh_terms(_program("x1 * 1.5"), 3, outputs, y, np.ones_like(y)) is not None
+
+
+def test_a_constant_far_beyond_the_data_scale_makes_the_program_invalid():
+    X, rows = _data()
+    y = np.tanh(X[:, 0])
+    outputs = basis_evaluator(rows, "numpy")
+    assert weigh_terms(_program("tanh(1e26 * x0) + x1"), 3, outputs, y, np.ones_like(y)) is None
+    assert weigh_terms(_program("tanh(1e5 * x0) + x1"), 3, outputs, y, np.ones_like(y))
