@@ -217,6 +217,18 @@ def skgp(parts, settings_name, seed, settings=None):
 
 # -- report ------------------------------------------------------------------------------------
 
+def _versions() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    found = []
+    for name in ("numpy", "scikit-learn", "numba", "sysidentpy"):
+        try:
+            found.append(f"{name} {version(name)}")
+        except PackageNotFoundError:
+            found.append(f"{name} not installed")
+    return ", ".join(found)
+
+
 def summary(frame: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for (record, method), group in frame.groupby(["record", "method"], sort=False):
@@ -235,7 +247,7 @@ def markdown(frame: pd.DataFrame, table: pd.DataFrame, command: str) -> str:
         "# Measured records: free-run RMS on the validation part",
         "",
         f"Written by `{command}` on {datetime.date.today()} "
-        f"(Python {platform.python_version()}, {platform.machine()}).",
+        f"(Python {platform.python_version()}, {platform.machine()}; {_versions()}).",
         "",
         "Protocol: the module docstring of `benchmarks/measured.py`. RMS in the units of `y`; "
         "median and range over the seeds; `diverged` counts runs whose free run left 100 "
