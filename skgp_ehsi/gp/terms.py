@@ -42,7 +42,8 @@ MAX_CONSTANT = 1e6
 #: target's variance goes (R^2 falls by at most that much in all).
 PRUNE_TOLERANCE = 1e-5
 # Relative size, against the largest singular value of the scaled bases, below which a
-# direction of the basis space is treated as missing (collinear bases share no weight).
+# direction of the basis space is treated as missing (collinear bases then split the weight
+# of their common direction, the minimum-norm solution).
 _RCOND = 1e-10
 
 
@@ -107,7 +108,7 @@ def fit_weights(
 
     The bases are centred and scaled to unit norm first, so the solution does not depend on
     their units; a direction that carries less than ``1e-10`` of the largest singular value
-    gets no weight (collinear or duplicate bases share one weight, the rest get 0). Sums use
+    gets no weight (collinear bases split the weight of their common direction). Sums use
     ``einsum``, not BLAS, so the weights are the same bits in any process.
     """
     total = np.sum(sample_weight)
@@ -223,9 +224,9 @@ def prune_terms(
     """``program`` without the terms that do not earn their place, weights refitted.
 
     Backward elimination: the term whose removal raises the weighted sum of squared errors
-    least goes, as long as that rise is below ``tolerance`` times the sum of squares of ``y``
-    about its mean (a share of the variance to explain), and a term is never dropped if that
-    leaves none.
+    least goes, as long as the total rise over the full model stays below ``tolerance`` times
+    the sum of squares of ``y`` about its mean (a share of the variance to explain); the last
+    term always stays.
     """
     bases = term_bases(program, max_terms)
     if len(bases) < 2:
