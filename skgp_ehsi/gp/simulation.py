@@ -445,7 +445,10 @@ def _score_batch(
             # The weights are the one-step least-squares ones, written into the program.
             weighed = weigh_terms(program, settings.max_terms, bases, data.y,
                                   data.sample_weight)
-            program, output = weighed if weighed is not None else (program, data.y * np.nan)
+            if weighed is None:
+                results.append((program, np.inf, 0.0, 1.0))
+                continue
+            program, output = weighed
         else:
             output = evaluate(program, data.rows)
         if not np.all(np.isfinite(output)):
