@@ -63,13 +63,9 @@ def split_tails(trajectories: Sequence[Trajectory], fraction: float, max_lag: in
                 f"{cut} samples to fit and {n_tail} to validate; with {max_lag} lag(s) each "
                 f"part needs at least {max_lag + 2}."
             )
-        heads.append(_piece(t, 0, cut))
-        tails.append(_piece(t, cut - max_lag - 1, t.n_samples))
+        heads.append(t.take(slice(0, cut)))
+        tails.append(t.take(slice(cut - max_lag - 1, t.n_samples)))
     return heads, tails
-
-
-def _piece(t: Trajectory, start: int, stop: int) -> Trajectory:
-    return Trajectory(t.y[start:stop], t.derivatives[:, start:stop], t.inputs[:, start:stop])
 
 
 def choose_model(
@@ -140,7 +136,7 @@ def _stress_runs(records: Sequence[Trajectory], layout: SimulationLayout, band, 
             for _ in range(STRESS_REPEATS)
         ])
         order[: layout.max_lag + 1] = np.arange(layout.max_lag + 1)  # the measured start
-        runs.append(Trajectory(t.y[order], t.derivatives[:, order], t.inputs[:, order]))
+        runs.append(t.take(order))
     return make_simulation_data(runs, layout, None, band=band)
 
 

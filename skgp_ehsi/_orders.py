@@ -49,8 +49,8 @@ def _halves(records: Sequence[Trajectory], max_lag: int) -> tuple[list, list] | 
         half = t.n_samples // 2
         if half < max_lag + 2 or t.n_samples - half < max_lag + 2:
             return None
-        first.append(Trajectory(t.y[:half], t.derivatives[:, :half], t.inputs[:, :half]))
-        second.append(Trajectory(t.y[half:], t.derivatives[:, half:], t.inputs[:, half:]))
+        first.append(t.take(slice(0, half)))
+        second.append(t.take(slice(half, None)))
     return first, second
 
 

@@ -111,6 +111,10 @@ class Trajectory:
     def n_samples(self) -> int:
         return int(self.y.size)
 
+    def take(self, rows) -> Trajectory:
+        """The record at sample ``rows`` (a slice or an index array), states kept aligned."""
+        return Trajectory(self.y[rows], self.derivatives[:, rows], self.inputs[:, rows])
+
 
 def _exogenous(trajectory: Trajectory, times: np.ndarray, layout: SimulationLayout) -> np.ndarray:
     """Input rows (current, then each input's lags) at record rows ``times``, edge-padded."""
