@@ -87,6 +87,7 @@ def choose_model(
     fit_runs = make_simulation_data(fitted, layout, None, band=band)
     test_runs = make_simulation_data(held_out, layout, None, band=band) if held_out else None
     one_step = one_step_data(fitted, layout)
+    bases = basis_evaluator(one_step.rows, engine)
     order = np.argsort([entry[1] for entry in front], kind="stable")[:N_CANDIDATES]
     rows, programs = [], []
     for index in order.tolist():
@@ -94,8 +95,7 @@ def choose_model(
         if max_terms > 1:
             # Re-weighted from the terms themselves, so the model stays a flat weighted sum
             # (the refinement below replaces the scaling the fitness found).
-            program = prune_terms(simplify(raw), max_terms,
-                                  basis_evaluator(one_step.rows, engine), one_step.y,
+            program = prune_terms(simplify(raw), max_terms, bases, one_step.y,
                                   one_step.sample_weight)
         else:
             program = scaled_program(simplify(raw), intercept, slope)
