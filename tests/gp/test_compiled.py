@@ -6,6 +6,9 @@ either way.
 """
 
 import dataclasses
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -81,6 +84,27 @@ def _agree(reference, value, program=None, rows=None):
     assert np.all(close | (difference <= 10 * spread)), (
         program.to_infix(NAMES), difference[~close].max(), spread[~close].max())
     return 1
+
+
+@needs_numba
+def test_the_kernels_share_the_opcodes_and_load_from_numbas_cache_in_a_new_process(tmp_path):
+    from skgp_ehsi.gp import _kernels
+
+    assert tuple(compiled._OPCODES) == _kernels.OPCODE_NAMES
+    assert compiled._LANES == _kernels.LANES
+    script = (
+        "import numpy as np\n"
+        "from skgp_ehsi.gp import compiled\n"
+        "from skgp_ehsi.gp.parse import parse\n"
+        "rows = np.linspace(-1, 1, 7)[None, :]\n"
+        "compiled.CompiledEvaluator(rows).output(parse('tanh(x0) * x0', ['x0']))\n"
+        "stats = compiled._kernels()[0].stats\n"
+        "print(len(stats.cache_hits), len(stats.cache_misses))\n")
+    environment = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    runs = [subprocess.run([sys.executable, "-c", script], env=environment, check=True,
+                           capture_output=True, text=True).stdout.split() for _ in range(2)]
+    # The first process compiles and saves; the second must load (a closure never does).
+    assert runs == [["0", "1"], ["1", "0"]], runs
 
 
 @needs_numba
