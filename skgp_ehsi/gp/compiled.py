@@ -101,8 +101,9 @@ class CompiledEvaluator:
         Every program's function set must be :func:`compilable`.
         """
         ops, constants, starts = self._encode(programs)
-        # A reverse pass over prefix codes holds at most depth + 1 values (with a margin).
-        levels = max((p.depth for p in programs), default=1) + 2
+        # A reverse pass over prefix codes holds at most one value per leaf: size bounds it
+        # without the per-node walk that depth costs on every new program.
+        levels = max((p.size for p in programs), default=1) + 1
         if self._stack.shape[0] < levels:
             self._stack = np.empty((levels, _LANES))
         _kernel()(ops, constants, starts, self.rows, out, self._stack)
@@ -154,7 +155,7 @@ def simulate_segments(program: Program, intercept: float, slope: float, data: An
     horizon, n_segments = data.active.shape
     outputs = np.full((horizon, n_segments), np.nan)
     diverged_at = np.full(n_segments, -1, dtype=np.int64)
-    stack = np.empty((program.depth + 2, _LANES))
+    stack = np.empty((program.size + 1, _LANES))
     finished = _kernels()[1](
         ops, constants, program.size, float(intercept), float(slope), data.exogenous,
         data.y0, data.y_lags, data.derivatives0, data.active, data.lower, data.upper,

@@ -33,7 +33,8 @@ class InputBox:
 
 
 class ParetoArchive:
-    """For every complexity (program size) seen, the lowest-loss program of that size.
+    """For every complexity (program size) seen, the lowest-loss program of that size, unless a
+    smaller program had a loss as low when it came (it is then dominated for good).
 
     With a ``box``, programs bounded on it are archived apart from the others: the front, and
     the model reported from it, has no pole inside the training range, unless no program
@@ -72,14 +73,22 @@ class ParetoArchive:
         for size, (_, slot_loss, _, _) in self.best_by_size.items():
             if size < slot_losses.size:
                 slot_losses[size] = slot_loss
+        # A program no better than a smaller archived one is dominated, now and (slots only
+        # improve) for good: it never reaches a front, so it is not archived, and its interval
+        # check, the costly part of an update, is saved.
+        smaller_best = np.concatenate([[np.inf], np.minimum.accumulate(slot_losses)[:-1]])
         with np.errstate(invalid="ignore"):
-            contenders = np.flatnonzero(np.isfinite(losses) & (losses < slot_losses[sizes]))
+            contenders = np.flatnonzero(np.isfinite(losses) & (losses < slot_losses[sizes])
+                                        & (losses < smaller_best[sizes]))
         for k in contenders.tolist():
             program, loss = programs[k], losses[k]
             entry = (program, float(loss), float(intercepts[k]), float(slopes[k]))
             current = self.best_by_size.get(program.size)
             if current is not None and loss >= current[1]:
                 continue
+            if any(size < program.size and slot[1] <= loss
+                   for size, slot in self.best_by_size.items()):
+                continue  # dominated by a program archived earlier in this update
             # The interval check runs only for a program that would take a slot (of the order
             # of a hundred per generation), once per program thanks to the cache.
             if self.box is None or self._admits(program):

@@ -11,13 +11,17 @@ TERMINALS = TerminalSpec(2, (-1.0, 1.0))
 BOX = InputBox(np.array([-1.0, -1.0]), np.array([1.0, 1.0]))
 
 
-def _one_by_one(archive, programs, losses):
-    """The archive's rule applied to each program in turn, as the reference."""
+def _one_by_one(archive, programs, losses, skip_dominated=True):
+    """The archive's rule applied to each program in turn, as the reference; without
+    ``skip_dominated``, every size keeps its best admitted program."""
     for program, loss in zip(programs, losses, strict=True):
         if not np.isfinite(loss):
             continue
         current = archive.best_by_size.get(program.size)
         if current is not None and loss >= current[1]:
+            continue
+        if skip_dominated and any(size < program.size and slot[1] <= loss
+                                  for size, slot in archive.best_by_size.items()):
             continue
         entry = (program, float(loss), 0.0, 1.0)
         if archive.box.admits(program):
@@ -32,7 +36,7 @@ def _one_by_one(archive, programs, losses):
 @given(seed=st.integers(0, 2**32 - 1))
 def test_a_generation_at_once_archives_what_one_program_at_a_time_would(seed):
     rng = np.random.default_rng(seed)
-    archive, reference = ParetoArchive(BOX), ParetoArchive(BOX)
+    archive, reference, every_size = ParetoArchive(BOX), ParetoArchive(BOX), ParetoArchive(BOX)
     for _ in range(4):  # several generations: slots filled earlier must be respected
         programs = [random_tree(rng, int(rng.integers(1, 5)), "grow", FS, TERMINALS)
                     for _ in range(30)]
@@ -40,6 +44,10 @@ def test_a_generation_at_once_archives_what_one_program_at_a_time_would(seed):
         losses = rng.choice([0.5, 1.0, 2.0, np.inf, np.nan], size=len(programs))
         archive.update(programs, losses, np.zeros(len(programs)), np.ones(len(programs)))
         _one_by_one(reference, programs, losses)
+        _one_by_one(every_size, programs, losses, skip_dominated=False)
+        # Leaving dominated programs out changes no front.
+        assert [entry[0] for entry in archive.front()] == [
+            entry[0] for entry in every_size.front()]
         for mine, theirs in ((archive.best_by_size, reference.best_by_size),
                              (archive.with_poles_by_size, reference.with_poles_by_size)):
             assert mine.keys() == theirs.keys()
