@@ -3,8 +3,8 @@
 Issue 16's arm target: with only the paper's prior knowledge (the linear model, seeded
 automatically by term models, and Coulomb friction ``tanh(10 * position_speed)``), not the
 ``x1*x3`` term, the evolved model should beat ARX in free run on both validation records.
-:class:`~skgp_ehsi.GPSystemIdentifier` with the "terms" settings of ``benchmarks/measured.py``
-and the logger's speed filter is fitted on ``train`` of
+:class:`~skgp_ehsi.GPSystemIdentifier` at its defaults (models linear in evolved terms, "auto"
+lags, free-run refinement) with the logger's speed filter is fitted on ``train`` of
 :func:`~skgp_ehsi.datasets.load_actuator_records` and simulated in free run on
 ``validation_1`` and ``validation_2`` from each record's first samples; RMS in mrad. The ARX
 figures to compare with are in ``benchmarks/results/freerun.md``. Usage::
@@ -44,7 +44,7 @@ def fit_and_simulate(seed: int) -> dict:
 
     records = load_actuator_records()
     model = GPSystemIdentifier(random_state=seed, speed_time_constant=SPEED_TIME_CONSTANT,
-                               seed_programs=[COULOMB_SEED], **SETTINGS["terms"])
+                               seed_programs=[COULOMB_SEED], **SETTINGS["default"])
     started = time.process_time()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -79,7 +79,7 @@ def main(argv=None) -> list[dict]:
         f"{platform.python_version()}, {platform.machine()}).",
         "",
         f"Settings: `GPSystemIdentifier(speed_time_constant={SPEED_TIME_CONSTANT}, "
-        f"seed_programs=[{COULOMB_SEED!r}], **{SETTINGS['terms']})`; free-run RMS in mrad "
+        f"seed_programs=[{COULOMB_SEED!r}], **{SETTINGS['default']})`; free-run RMS in mrad "
         "from each record's first samples. ARX: `benchmarks/results/freerun.md`.",
         "",
         "| seed | validation_1 [mrad] | validation_2 [mrad] | CPU seconds |",

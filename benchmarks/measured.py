@@ -61,12 +61,13 @@ FROLS_ORDERS = {
 ARX_ORDERS = {"hydraulic_actuator": (3, 3), "ball_beam": None, "dryer": (8, 10),
               "flutter": (1, 4), "gas_furnace": (2, 3), "coupled_drives": (6, 1)}
 DIVERGED_RANGES = 100.0
-# "default": the estimator's defaults, on the compiled engine (the same search, faster).
-# "terms": the settings docs/system_identification.md recommends for measured records.
+# "default": the estimator's defaults (models linear in evolved terms, "auto" lags, free-run
+# refinement, the compiled engine where numba is installed). "single_tree": the defaults of
+# earlier versions (one tree, no lags, no refinement), on the compiled engine.
 SETTINGS = {
-    "default": {"engine": "compiled"},
-    "terms": {"engine": "compiled", "output_lags": "auto", "input_lags": "auto",
-              "max_terms": 8, "refine_by_free_run": True},
+    "default": {},
+    "single_tree": {"engine": "compiled", "output_lags": 0, "input_lags": 0, "max_terms": 1,
+                    "refine_by_free_run": False},
 }
 
 
@@ -271,7 +272,7 @@ def main(argv=None) -> pd.DataFrame:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--records", default=",".join(RECORDS))
     parser.add_argument("--seeds", default="0,1,2,3,4")
-    parser.add_argument("--settings", default="default,terms")
+    parser.add_argument("--settings", default="default,single_tree")
     parser.add_argument("--n-jobs", type=int, default=2, help="fits run side by side")
     parser.add_argument("--output", default=str(RESULTS / "measured.md"))
     args = parser.parse_args(argv)

@@ -87,10 +87,12 @@ GP_PARAMETERS: dict[str, GPParameter] = {
 
 GP_PARAMETER_CONSTRAINTS: dict = {name: p.constraints for name, p in GP_PARAMETERS.items()}
 
-#: ``GPSystemIdentifier``'s departures from the table: its free-run results were measured
-#: with these defaults (the regressor's were chosen on static benchmark problems), and it has
-#: no ``warm_start`` (continuing a fit across its one-step/simulation switch is not defined).
-IDENTIFIER_DEFAULTS: dict = {"max_size": None, "model_selection": "accuracy"}
+#: ``GPSystemIdentifier``'s departures from the table: its free-run results on measured
+#: records were measured with these defaults (``benchmarks/measured.py``; the regressor's were
+#: chosen on static benchmark problems), and it has no ``warm_start`` (continuing a fit across
+#: its one-step/simulation switch is not defined).
+IDENTIFIER_DEFAULTS: dict = {"max_size": None, "model_selection": "accuracy", "max_terms": 8,
+                             "engine": "auto"}
 IDENTIFIER_EXCLUDED: frozenset = frozenset({"warm_start"})
 
 #: Bamshad, Jegal & Yang (2015): population 50, 300 generations, initial trees of 3 to 10
@@ -201,7 +203,8 @@ def build_config(params: dict, n_features: int) -> EvolutionConfig:
     if params["max_terms"] > 1 and missing:
         raise ValueError(
             f"max_terms={params['max_terms']} writes the model as a weighted sum, which needs "
-            f"{' and '.join(TERM_FUNCTIONS)} in function_set; {missing} missing."
+            f"{' and '.join(TERM_FUNCTIONS)} in function_set; {missing} missing. Add them, or "
+            "set max_terms=1 for a single tree."
         )
     metric = params["metric"]
     fitness = BUILTIN_METRICS[metric] if isinstance(metric, str) else metric

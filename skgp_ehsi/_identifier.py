@@ -42,6 +42,14 @@ from ._results import (
     warn_if_poles,
 )
 from .dynamics import SimulationDivergedWarning, filter_coefficient, speed_step
+from .dynamics.linearization import (
+    Linearization,
+    equilibria,
+    linearize,
+    operating_point,
+    state_and_input_names,
+    state_update,
+)
 from .gp.primitives import DEFAULT_FUNCTION_SET
 from .gp.runs import best_run, run_independent
 from .gp.schedule import run_with_switch
@@ -70,11 +78,11 @@ class GPSystemIdentifier(RegressorMixin, BaseEstimator):
 
     Parameters
     ----------
-    output_lags : int or "auto", default=0
+    output_lags : int or "auto", default="auto"
         Earlier outputs in the regressors (``y[k-1] .. y[k-output_lags]``). ``"auto"``
         chooses 0 to 8 from the estimation data by a blocked free-run check of a linear model
         in these regressors (see ``orders_``).
-    input_lags : int or "auto", default=0
+    input_lags : int or "auto", default="auto"
         Earlier values of every input (``u[k-1] .. u[k-input_lags]``); ``"auto"`` as for
         ``output_lags``.
     speed : {"derived", "measured"} or None, default="derived"
@@ -109,7 +117,7 @@ class GPSystemIdentifier(RegressorMixin, BaseEstimator):
         Blend after the switch: the loss is ``(1 - w) E_sim / P_sim + w E_1 / P_1``, the
         simulation and one-step errors each relative to persistence's. 0 is pure simulation
         error.
-    refine_by_free_run : bool, default=False
+    refine_by_free_run : bool, default=True
         After evolution, refine the constants of the front's best candidates by their
         free-run error over the estimation records (output error) and report the candidate
         with the lowest free-run error (see ``docs/system_identification.md``). False reports
@@ -137,9 +145,14 @@ const_optimization_share, \
 const_optimization_max_nfev, fitness_threshold, n_iter_no_change, tol, model_selection, n_jobs, \
 engine, random_state, verbose
         The GP settings, with the meaning and defaults of :class:`~skgp_ehsi.GPRegressor`,
-        except ``max_size=None`` and ``model_selection="accuracy"``: the free-run results in
-        ``benchmarks/results/freerun.md`` were measured with these, and the regressor's
-        defaults were chosen on static benchmark problems.
+        except ``max_size=None``, ``model_selection="accuracy"``, ``max_terms=8`` (models
+        linear in up to 8 evolved terms) and ``engine="auto"`` (compiled where numba is
+        installed). These defaults, the ``"auto"`` lags and ``refine_by_free_run`` were
+        chosen by their free-run error on measured records (``benchmarks/measured.py``, see
+        ``docs/system_identification.md``); the regressor's defaults were chosen on static
+        benchmark problems. ``max_terms > 1`` needs ``add`` and ``mul`` in
+        ``function_set``; ``max_terms=1``, fixed lags and ``refine_by_free_run=False`` give
+        the single-tree identifier of earlier versions.
         Under a simulation fitness, ``metric`` is computed on the simulated outputs, and
         linear scaling and constant fitting stay one-step least squares (see Notes).
         ``seed_programs`` use the names of ``feature_names_``.
@@ -242,8 +255,8 @@ engine, random_state, verbose
     def __init__(
         self,
         *,
-        output_lags=0,
-        input_lags=0,
+        output_lags="auto",
+        input_lags="auto",
         speed="derived",
         acceleration=False,
         speed_time_constant=None,
@@ -254,7 +267,7 @@ engine, random_state, verbose
         switch_generation=5,
         divergence_margin=1.0,
         one_step_weight=0.0,
-        refine_by_free_run=False,
+        refine_by_free_run=True,
         validation_fraction=None,
         inputs=None,
         outputs=None,
@@ -282,7 +295,7 @@ engine, random_state, verbose
         p_point_mutation=0.0,
         p_point_replace=0.05,
         linear_scaling=True,
-        max_terms=1,
+        max_terms=8,
         const_optimization_share=0.1,
         const_optimization_max_nfev=10,
         fitness_threshold=None,
@@ -290,7 +303,7 @@ engine, random_state, verbose
         tol=0.0,
         model_selection="accuracy",
         n_jobs=None,
-        engine="numpy",
+        engine="auto",
         random_state=None,
         verbose=0,
     ):
@@ -610,6 +623,106 @@ engine, random_state, verbose
         if not np.all(np.isfinite(predicted)):
             return -np.inf
         return float(r2_score(measured, predicted))
+
+    # -- linear models -------------------------------------------------------------------------
+
+    def equilibria(self, u, output=0, search=None) -> np.ndarray:
+        """Outputs at which the constant input(s) ``u`` hold output ``output``'s model at rest.
+
+        Parameters
+        ----------
+        u : float or array-like of shape (n_inputs,)
+        output : int, default=0
+        search : (float, float) or None, default=None
+            The output range searched; None: twice the largest training output magnitude
+            (at least 1) on each side of 0.
+
+        Returns
+        -------
+        outputs : ndarray
+            Sorted; see :func:`skgp_ehsi.dynamics.linearization.equilibria`.
+        """
+        check_is_fitted(self)
+        return equilibria(self.programs_[output], self._layout(), self._operating_input(u),
+                          self._search(search))
+
+    def linearize(self, u, y=None, output=0, search=None) -> Linearization:
+        """The discrete-time state space of output ``output``'s model at rest.
+
+        Parameters
+        ----------
+        u : float or array-like of shape (n_inputs,)
+            The constant input(s) of the operating point.
+        y : float or None, default=None
+            The output at the operating point (every lag equal to it, derivatives 0); None:
+            the stable equilibrium under ``u`` (a ValueError lists the equilibria when there
+            is none or more than one in ``search``).
+        output : int, default=0
+        search : (float, float) or None, default=None
+            As in :meth:`equilibria`.
+
+        Returns
+        -------
+        Linearization
+            ``A, B, C, D``, ``poles``, ``static_gain``, ``pole_table()``, ``to_dlti()``,
+            ``to_control()``; see :mod:`skgp_ehsi.dynamics.linearization`.
+        """
+        check_is_fitted(self)
+        program, layout, u = self.programs_[output], self._layout(), self._operating_input(u)
+        names = self.feature_names_[output]
+        if y is None:
+            y = operating_point(program, layout, u, names, self._search(search))
+        return linearize(program, layout, u, float(y), names)
+
+    def state_update(self, state, u, output=0) -> np.ndarray:
+        """One step of output ``output``'s model: the next state from ``state`` and input(s)
+        ``u``, on the state of :meth:`linearize` (``Linearization.state_names``; its
+        ``state`` is a start). Closes a loop around the equation, one sample at a time; see
+        :func:`skgp_ehsi.dynamics.linearization.state_update`."""
+        check_is_fitted(self)
+        layout = self._layout()
+        state = np.asarray(state, dtype=float).ravel()
+        n_states = 1 + layout.n_derivatives + layout.output_lags + (
+            layout.n_inputs * layout.input_lags)
+        if state.size != n_states:
+            raise ValueError(f"state must hold the model's {n_states} states, got "
+                             f"{state.size}.")
+        return state_update(self.programs_[output], layout, state, self._operating_input(u))
+
+    def to_control(self, output=0):
+        """The whole equation of output ``output`` as a python-control ``NonlinearIOSystem``
+        (discrete, the sampling period), on the state of :meth:`linearize` (the optional
+        ``control`` extra)."""
+        check_is_fitted(self)
+        try:
+            import control
+        except ImportError as error:
+            from ._extras import install_hint
+
+            raise ImportError(f"to_control needs python-control: {install_hint('control')}"
+                              ) from error
+        program, layout = self.programs_[output], self._layout()
+        states, inputs = state_and_input_names(layout, self.feature_names_[output])
+        return control.nlsys(
+            lambda t, x, u, params: state_update(program, layout, x, u),
+            lambda t, x, u, params: x[:1], dt=self.sampling_period_,
+            states=states, inputs=inputs, outputs=["y"])
+
+    def _operating_input(self, u) -> np.ndarray:
+        u = np.asarray(u, dtype=float).ravel()
+        if u.size != self.n_features_in_ or not np.all(np.isfinite(u)):
+            raise ValueError(f"u must be {self.n_features_in_} finite input value(s), got "
+                             f"{u.tolist()}.")
+        return u
+
+    def _search(self, search) -> tuple[float, float]:
+        if search is None:
+            scale = self._band[1] / _PREDICT_BOUND_FACTOR
+            return (-2.0 * scale, 2.0 * scale)
+        low, high = (float(v) for v in search)
+        if not (np.isfinite(low) and np.isfinite(high) and low < high):
+            raise ValueError(f"search must be (low, high) with low < high, got {search!r}.")
+        return low, high
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()

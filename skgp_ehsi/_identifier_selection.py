@@ -93,9 +93,10 @@ def choose_model(
     for index in order.tolist():
         raw, loss, intercept, slope = front[index]
         if max_terms > 1:
-            # Re-weighted from the terms themselves, so the model stays a flat weighted sum
-            # (the refinement below replaces the scaling the fitness found).
-            program = prune_terms(simplify(raw), max_terms, bases, one_step.y,
+            # Every sum split and re-weighted: one flat weighted sum of the evolved terms,
+            # however deep crossover nested them (the refinement below replaces the scaling
+            # the fitness found).
+            program = prune_terms(simplify(raw), None, bases, one_step.y,
                                   one_step.sample_weight)
         else:
             program = scaled_program(simplify(raw), intercept, slope)

@@ -359,8 +359,8 @@ class GPRegressor(RegressorMixin, BaseEstimator):
             evaluate(program, data.rows), data.y, data.sample_weight, intercept, slope
         )
         program = simplify(program)  # the same outputs, without evolution's dead weight
-        if self.max_terms > 1:  # and without the terms that do not earn their place
-            program = prune_terms(program, self.max_terms,
+        if self.max_terms > 1:  # one flat sum, without the terms that do not earn their place
+            program = prune_terms(program, None,
                                   basis_evaluator(data.rows, "numpy"), data.y,
                                   data.sample_weight)
         self.program_ = scaled_program(program, intercept, slope)

@@ -13,8 +13,11 @@ from skgp_ehsi.datasets import load_actuator_records
 from skgp_ehsi.dynamics import SimulationDivergedWarning, derive_speed
 
 DT = 0.01
+# Fixed lags, so that the regressors a test names are known; the other defaults (term models,
+# free-run refinement, the engine) stay.
 SMALL = dict(population_size=60, generations=8, horizon=20, switch_generation=2,
-             function_set=("add", "sub", "mul", "tanh"), random_state=0)
+             function_set=("add", "sub", "mul", "tanh"), output_lags=0, input_lags=0,
+             random_state=0)
 
 # -- scikit-learn's own checks -------------------------------------------------------------------
 ORDER_REASON = (
@@ -150,7 +153,7 @@ def test_acceleration_needs_speed():
 )
 def test_a_bad_initial_state_is_named(initial_output, message):
     u = steps(np.random.default_rng(7), 200)
-    model = GPSystemIdentifier(speed=None, output_lags=2, **SMALL).fit(u[:, None],
+    model = GPSystemIdentifier(speed=None, **dict(SMALL, output_lags=2)).fit(u[:, None],
                                                                      first_order(u))
     with pytest.raises(ValueError, match=message):
         model.predict(u[:, None], initial_output=initial_output)
@@ -159,7 +162,7 @@ def test_a_bad_initial_state_is_named(initial_output, message):
 def test_predict_from_a_given_initial_state_and_divergence():
     rng = np.random.default_rng(7)
     u = steps(rng, 200)
-    model = GPSystemIdentifier(speed=None, output_lags=2, **SMALL).fit(u[:, None],
+    model = GPSystemIdentifier(speed=None, **dict(SMALL, output_lags=2)).fit(u[:, None],
                                                                      first_order(u))
     start = model.predict(u[:, None], initial_output=[0.3])
     assert start[:3].tolist() == [0.3, 0.3, 0.3]  # padded at rest before the first sample
@@ -201,10 +204,12 @@ def _free_run_rms(model, record):
     return np.sqrt(np.mean(error**2)) if np.all(np.isfinite(error)) else np.inf
 
 
-# Same settings and budget (population x generations) for both fitnesses.
+# Same settings and budget (population x generations) for both fitnesses: single trees as
+# fitted, without the refinement by free run that would blur the difference between them.
 ACTUATOR = dict(speed="derived", speed_time_constant=0.02, function_set=("add", "sub", "mul",
                 "tanh"), init_depth=(2, 4), population_size=150, generations=25, horizon=10,
-                switch_generation=5)
+                switch_generation=5, output_lags=0, input_lags=0, max_terms=1,
+                refine_by_free_run=False, engine="numpy")
 SEEDS = range(10)
 
 

@@ -46,6 +46,13 @@ for fitness in ("one_step", "multiple_shooting"):
             speed_time_constant=speed_time_constant,
             fitness=fitness,
             switch_generation=1,
+            # Single trees as evolved, without lags or refinement by free run, so that the
+            # fitness is the only difference (the defaults are compared on measured records
+            # in the user guide).
+            max_terms=1,
+            output_lags=0,
+            input_lags=0,
+            refine_by_free_run=False,
             population_size=80,
             generations=10,
             random_state=seed,

@@ -304,6 +304,27 @@ class ArmSimulator:
                              f"the command limit.")
         return Equilibrium(angle, command, wm, pa, pb)
 
+    def step(self, state: Any, command: float) -> np.ndarray:
+        """The true state one sampling period after ``state`` with ``command`` held: the
+        sample-by-sample form of :meth:`simulate`, for a controller in the loop (it reads
+        :meth:`measure` of the angle, ``state[0]``, and sets the next command).
+
+        Examples
+        --------
+        >>> sim = ArmSimulator()
+        >>> eq = sim.equilibrium(0.2)
+        >>> after = sim.step(eq.state, eq.command + 1.0)  # more flow: the arm rises
+        >>> bool(after[0] > 0.2)
+        True
+        """
+        x = np.asarray(state, dtype=float).ravel()
+        if x.size != 5:
+            raise ValueError(f"state must have 5 elements, got {x.size}.")
+        if not math.isfinite(float(command)):
+            raise ValueError("command must be finite.")
+        refs = [float(self._motor_reference(float(command))), 0.0]
+        return _integrate(_make_rhs(self.params), x, refs, self.sub_steps, self.inner_step)[-1]
+
     def _motor_reference(self, command: Any) -> Any:
         p = self.params
         return np.clip(command, -p.command_limit, p.command_limit) * p.motor_gain

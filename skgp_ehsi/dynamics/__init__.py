@@ -3,12 +3,15 @@
 Build the one-step regressors of a record with :class:`DynamicFeatures` and the aligned target
 with :func:`make_one_step_data`; fit any scikit-learn regressor on them; then judge it where it
 matters, in free run (:func:`simulate_record`, :func:`simulate_free_run`) or k steps ahead
-(:func:`predict_k_step`), with :func:`rms_error`, :func:`nrmse` and :func:`fit_percent`.
+(:func:`predict_k_step`), with :func:`rms_error`, :func:`nrmse` and :func:`fit_percent`; take
+the linear model of an identified system around an operating point with :func:`linearize`
+(``GPSystemIdentifier.linearize``) and its equilibria with :func:`equilibria`.
 """
 
 from ._records import LINE_INDEX, RECORD_COLUMNS, infer_sampling_period, validate_record
 from .derivative import derive_speed, filter_coefficient, speed_step
 from .features import DynamicFeatures, feature_names, lag_matrix, make_one_step_data
+from .linearization import Linearization, equilibria, linearize
 from .metrics import fit_percent, nrmse, rms_error
 from .simulate import (
     KStepPrediction,
@@ -24,14 +27,17 @@ __all__ = [
     "RECORD_COLUMNS",
     "DynamicFeatures",
     "KStepPrediction",
+    "Linearization",
     "SimulationDivergedWarning",
     "SimulationResult",
     "derive_speed",
+    "equilibria",
     "feature_names",
     "filter_coefficient",
     "fit_percent",
     "infer_sampling_period",
     "lag_matrix",
+    "linearize",
     "make_one_step_data",
     "nrmse",
     "predict_k_step",

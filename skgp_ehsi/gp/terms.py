@@ -54,8 +54,12 @@ def _code(function_set: FunctionSet, name: str) -> int:
         return -100  # matches no node
 
 
-def term_bases(program: Program, max_terms: int) -> list[tuple[int, int]]:
-    """``(start, end)`` node ranges of the bases of ``program``'s terms, in prefix order."""
+def term_bases(program: Program, max_terms: int | None) -> list[tuple[int, int]]:
+    """``(start, end)`` node ranges of the bases of ``program``'s terms, in prefix order;
+    ``max_terms=None`` splits every sum (a weighted sum nested in a term, as crossover makes
+    them, becomes terms of its own)."""
+    if max_terms is None:
+        max_terms = program.size
     codes = program.codes.tolist()
     function_set = program.function_set
     add, sub, mul, div = (_code(function_set, n) for n in ("add", "sub", "mul", "div"))
@@ -215,7 +219,7 @@ def weigh_terms(
 
 def prune_terms(
     program: Program,
-    max_terms: int,
+    max_terms: int | None,
     basis_outputs: Callable[[list[Program]], np.ndarray],
     y: np.ndarray,
     sample_weight: np.ndarray,
@@ -223,10 +227,12 @@ def prune_terms(
 ) -> Program:
     """``program`` without the terms that do not earn their place, weights refitted.
 
-    Backward elimination: the term whose removal raises the weighted sum of squared errors
-    least goes, as long as the total rise over the full model stays below ``tolerance`` times
-    the sum of squares of ``y`` about its mean (a share of the variance to explain); the last
-    term always stays.
+    The terms are those of :func:`term_bases` with ``max_terms`` (None: every sum split, so
+    the result is one flat weighted sum, whose least-squares fit is at least as close as the
+    nested one it comes from). Backward elimination: the term whose removal raises the
+    weighted sum of squared errors least goes, as long as the total rise over the full model
+    stays below ``tolerance`` times the sum of squares of ``y`` about its mean (a share of the
+    variance to explain); the last term always stays.
     """
     bases = term_bases(program, max_terms)
     if len(bases) < 2:

@@ -229,3 +229,20 @@ def test_inner_step_is_converged():
     # Integration error far below one ADC step.
     assert np.max(np.abs(coarse["true_position"] - fine["true_position"])) < LSB / 20
     assert np.max(np.abs(coarse["pressure_a"] - fine["pressure_a"])) < 0.01 * P.relief_pressure
+
+
+def test_step_by_step_is_the_simulation(sim):
+    command = np.r_[np.zeros(20), np.full(60, 2.0), np.full(40, -1.5)]
+    record = sim.simulate(command, initial_angle=0.1)
+    state = sim.equilibrium(0.1).state
+    stepped = [state]
+    for value in command[:-1]:
+        state = sim.step(state, value)
+        stepped.append(state)
+    true = record[["true_position", "true_speed", "pressure_a", "pressure_b",
+                   "motor_speed"]].to_numpy()
+    np.testing.assert_array_equal(np.array(stepped), true)
+    with pytest.raises(ValueError, match="5 elements"):
+        sim.step(state[:4], 0.0)
+    with pytest.raises(ValueError, match="command must be finite"):
+        sim.step(state, np.nan)

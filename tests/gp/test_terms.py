@@ -102,6 +102,21 @@ def test_pruning_drops_only_terms_that_do_not_earn_their_place(scale, kept):
     assert _bases(pruned.to_infix(NAMES), 3) == kept
 
 
+def test_a_nested_weighted_sum_is_reported_as_one_flat_sum_at_least_as_close():
+    # Crossover nests weighted sums in terms; with every sum split, the report is flat.
+    X, rows = _data()
+    rng = np.random.default_rng(1)
+    y = X[:, 0] - 0.5 * np.tanh(X[:, 1]) + 0.2 * X[:, 2] * X[:, 0] + 0.01 * rng.normal(size=300)
+    nested = _program("0.3 + 0.9 * x0 + 1.1 * (-0.4 * tanh(x1) + 0.2 * (x2 * x0 + 0.1 * x1))")
+    assert len(term_bases(nested, 2)) == 2
+    bases = basis_evaluator(rows, "numpy")
+    flat = prune_terms(nested, None, bases, y, np.ones_like(y), tolerance=0.0)
+    assert sorted(_bases(flat.to_infix(NAMES), 1 + flat.size)) == ["tanh(x1)", "x0", "x1",
+                                                                    "x2 * x0"]
+    sse = [float(np.sum((evaluate(p, rows) - y) ** 2)) for p in (nested, flat)]
+    assert sse[1] <= sse[0]
+
+
 def test_term_scoring_returns_the_rewritten_program_and_its_loss():
     X, rows = _data()
     y = 1.0 + X[:, 0] - 3.0 * np.tanh(X[:, 2])

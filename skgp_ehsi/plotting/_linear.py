@@ -1,0 +1,169 @@
+"""Figures of an identified model's linear behaviour: Bode plots of its linearisations, its
+static characteristic, and its response to an input step against the linear prediction."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ._base import new_axes, panel_result, with_unit
+
+__all__ = ["plot_bode", "plot_static_gain", "plot_step_response"]
+
+
+def plot_bode(linearizations: Any, *, input: int = 0, frequencies: Any = None,
+              labels: Sequence[str] | None = None, ax: Any = None):
+    """Magnitude [dB] and phase [deg] of one or several linearisations, against frequency.
+
+    Parameters
+    ----------
+    linearizations : Linearization or sequence of them
+        From :meth:`~skgp_ehsi.GPSystemIdentifier.linearize`, for example at several
+        operating points.
+    input : int, default=0
+        The input whose transfer to the output is drawn.
+    frequencies : array-like, optional
+        Angular frequencies [rad/s]; default 400 points from 1e-3 of the Nyquist frequency to
+        just below it.
+    labels : sequence of str, optional
+        One per linearisation; default its operating input and output.
+    ax : two matplotlib Axes, optional
+
+    Returns
+    -------
+    axes : ndarray of two Axes
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skgp_ehsi.dynamics import Linearization
+    >>> first_order = Linearization(np.array([[0.9]]), np.array([[0.1]]), np.eye(1),
+    ...                             np.zeros((1, 1)), 0.01, ["y"], ["u"], 0.0, np.zeros(1))
+    >>> magnitude, phase = plot_bode(first_order)
+    >>> magnitude.get_ylabel()
+    'magnitude [dB]'
+    >>> import matplotlib.pyplot as plt; plt.close(magnitude.figure)
+    """
+    if not isinstance(linearizations, Sequence):
+        linearizations = [linearizations]
+    if labels is not None and len(labels) != len(linearizations):
+        raise ValueError(f"labels must hold one label per linearisation "
+                         f"({len(linearizations)}), got {len(labels)}.")
+    magnitude_ax, phase_ax = new_axes(ax, 2, figsize=(7.0, 5.0))
+    for k, linear in enumerate(linearizations):
+        nyquist = np.pi / linear.dt
+        w = (np.logspace(np.log10(1e-3 * nyquist), np.log10(0.999 * nyquist), 400)
+             if frequencies is None else np.asarray(frequencies, dtype=float))
+        response = linear.frequency_response(w, input=input)
+        label = labels[k] if labels is not None else (
+            f"u = {np.array2string(linear.inputs, precision=3)}, y = {linear.output:.3g}")
+        with np.errstate(divide="ignore"):
+            magnitude_ax.semilogx(w, 20 * np.log10(np.abs(response)), label=label)
+        phase_ax.semilogx(w, np.degrees(np.unwrap(np.angle(response))), label=label)
+    magnitude_ax.set_ylabel("magnitude [dB]")
+    phase_ax.set_ylabel("phase [deg]")
+    phase_ax.set_xlabel("frequency [rad/s]")
+    magnitude_ax.set_title("Linearised model: frequency response")
+    magnitude_ax.legend(fontsize="small")
+    for axis in (magnitude_ax, phase_ax):
+        axis.grid(True, which="both", alpha=0.3)
+    return panel_result([magnitude_ax, phase_ax])
+
+
+def plot_static_gain(model: Any, inputs: Any, *, output: int = 0, input: int = 0,
+                     held: Any = None, search: tuple[float, float] | None = None,
+                     ax: Any = None, quantity: str = "output", unit: str | None = None):
+    """The equilibria of a fitted identifier against one constant input: its static curve.
+
+    Each input value's every equilibrium is drawn, the stable ones filled and the unstable
+    ones hollow (a bistable model shows both branches).
+
+    Parameters
+    ----------
+    model : fitted GPSystemIdentifier
+    inputs : array-like
+        Values of input ``input``.
+    output, input : int, default=0
+    held : array-like, optional
+        Values of the other inputs (all ``n_features_in_`` of them; entry ``input`` is
+        ignored); default 0.
+    search : (float, float), optional
+        As in :meth:`~skgp_ehsi.GPSystemIdentifier.equilibria`.
+    ax : matplotlib Axes, optional
+    quantity, unit : str, default="output", None
+
+    Returns
+    -------
+    ax : matplotlib Axes
+    """
+    (ax,) = new_axes(ax)
+    base = np.zeros(model.n_features_in_) if held is None else np.array(held, dtype=float)
+    stable, unstable = [], []
+    for value in np.asarray(inputs, dtype=float).ravel().tolist():
+        u = base.copy()
+        u[input] = value
+        for y in model.equilibria(u, output=output, search=search).tolist():
+            try:
+                is_stable = model.linearize(u, y=y, output=output).is_stable
+            except ValueError:
+                is_stable = False
+            (stable if is_stable else unstable).append((value, y))
+    for points, style in ((stable, dict(marker="o", linestyle="none", label="stable")),
+                          (unstable, dict(marker="o", linestyle="none", fillstyle="none",
+                                          label="unstable"))):
+        if points:
+            ax.plot(*np.array(points).T, **style)
+    ax.set_xlabel(f"constant input {input}")
+    ax.set_ylabel(with_unit(f"equilibrium {quantity}", unit))
+    ax.set_title("Static characteristic of the identified model")
+    ax.legend(fontsize="small")
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
+def plot_step_response(model: Any, u: Any, step: Any, *, n_samples: int = 200,
+                       output: int = 0, ax: Any = None, quantity: str = "output",
+                       unit: str | None = None):
+    """The model's free run after an input step from rest, against its linearisation's.
+
+    Parameters
+    ----------
+    model : fitted GPSystemIdentifier
+    u : float or array-like
+        The constant input(s) before the step; the model starts at its stable equilibrium
+        there (see :meth:`~skgp_ehsi.GPSystemIdentifier.linearize`).
+    step : float or array-like
+        The change of the input(s) at the 10th sample.
+    n_samples : int, default=200
+    output : int, default=0
+    ax : matplotlib Axes, optional
+    quantity, unit : str, default="output", None
+
+    Returns
+    -------
+    ax : matplotlib Axes
+    """
+    from scipy import signal
+
+    (ax,) = new_axes(ax)
+    linear = model.linearize(u, output=output)
+    before = np.broadcast_to(np.asarray(u, dtype=float).ravel(), (model.n_features_in_,))
+    change = np.broadcast_to(np.asarray(step, dtype=float).ravel(), (model.n_features_in_,))
+    command = np.tile(before, (n_samples, 1))
+    command[10:] += change
+    initial = np.full((model.max_lag_ + 1, model.n_outputs_), linear.output)
+    simulated = np.asarray(model.predict(command, initial_output=initial)).reshape(
+        n_samples, -1)[:, output]
+    _, response, _ = signal.dlsim(linear.to_dlti(), command - before)
+    time = np.arange(n_samples) * linear.dt
+    ax.plot(time, simulated, label="identified model (free run)")
+    ax.plot(time, linear.output + response[:, 0], "--", label="linearisation")
+    ax.set_xlabel("time [s]" if linear.dt != 1.0 else "sample")
+    ax.set_ylabel(with_unit(quantity, unit))
+    ax.set_title(f"Step of {np.array2string(change, precision=3)} from rest at "
+                 f"u = {np.array2string(before, precision=3)}")
+    ax.legend(fontsize="small")
+    ax.grid(True, alpha=0.3)
+    return ax

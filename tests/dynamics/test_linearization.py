@@ -1,0 +1,166 @@
+"""Linearisation of identified models: poles and gains of known plants, and the round trip of
+the state space to the model's own free run."""
+
+import warnings
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from skgp_ehsi import GPSystemIdentifier
+from skgp_ehsi.dynamics.linearization import equilibria, linearize
+from skgp_ehsi.gp.parse import parse
+from skgp_ehsi.gp.primitives import FunctionSet
+from skgp_ehsi.gp.simulation import SimulationLayout
+
+FS = FunctionSet.from_names(["add", "sub", "mul", "div", "tanh"])
+LINEAR = dict(population_size=30, generations=3, speed=None, function_set=("add", "mul"),
+              random_state=0)
+
+
+def _second_order(seed=0, n=600):
+    """``y[k+1] = 1.5 y[k] - 0.7 y[k-1] + 0.2 u[k] + 0.1 u[k-1]``: poles ``0.75 +- 0.37j``,
+    static gain ``0.3 / 0.2 = 1.5``."""
+    rng = np.random.default_rng(seed)
+    u = np.repeat(rng.uniform(-1, 1, n // 20), 20)
+    y = np.zeros(n)
+    for k in range(1, n - 1):
+        y[k + 1] = 1.5 * y[k] - 0.7 * y[k - 1] + 0.2 * u[k] + 0.1 * u[k - 1]
+    return u[:, None], y
+
+
+def test_a_first_order_plant_gives_its_pole_and_gain(first_order_plant):
+    # y[k+1] = 0.9 y[k] + 0.1 tanh(u[k]) around u = 0: pole 0.9, gain d(tanh)/du = 1.
+    u, y = first_order_plant(0, 40)
+    model = GPSystemIdentifier(output_lags=0, input_lags=0, **dict(
+        LINEAR, function_set=("add", "mul", "tanh"), generations=15, population_size=100)
+    ).fit(u, y)
+    linear = model.linearize(0.0)
+    assert linear.is_equilibrium and linear.is_stable
+    assert linear.poles[0] == pytest.approx(0.9, rel=1e-6), model.expression_
+    assert linear.static_gain[0] == pytest.approx(1.0, rel=1e-6), model.expression_
+    assert linear.state_names == ["y"] and linear.input_names == ["u0"]
+
+
+def test_the_lags_of_a_second_order_plant_give_its_poles_and_gain():
+    u, y = _second_order()
+    model = GPSystemIdentifier(output_lags=1, input_lags=1, **LINEAR).fit(u, y)
+    linear = model.linearize(0.25)
+    assert linear.state_names == ["y", "y_lag1", "u0_lag1"]
+    expected = np.roots([1.0, -1.5, 0.7])
+    nonzero = linear.poles[np.abs(linear.poles) > 1e-9]  # the input lag adds a pole at 0
+    np.testing.assert_allclose(np.sort_complex(nonzero), np.sort_complex(expected), rtol=1e-6)
+    assert linear.static_gain[0] == pytest.approx(1.5, rel=1e-6)
+    assert linear.output == pytest.approx(0.25 * 1.5, rel=1e-6)  # the equilibrium
+    table = linear.pole_table()
+    # z = 0.75 +- 0.371j: s = ln|z| + i arg z = -0.1783 +- 0.4596j (dt = 1), so a time
+    # constant of 5.607 samples and a damping of 0.362; the delay's pole at 0 has neither.
+    s_pole = np.log(expected[0])
+    np.testing.assert_allclose(table["time_constant"].iloc[:2], -1 / s_pole.real, rtol=1e-6)
+    np.testing.assert_allclose(table["damping"].iloc[:2], -s_pole.real / abs(s_pole), rtol=1e-6)
+    assert np.isnan(table["time_constant"].iloc[2])
+
+
+@pytest.mark.parametrize("speed", [None, "derived"])
+def test_the_state_space_steps_as_the_models_free_run_on_small_inputs(speed, first_order_plant):
+    # A nonlinear model, with the speed filter and lags in the state: the linear response to
+    # a small input step around an equilibrium matches the model's own free run to second
+    # order in the step.
+    u, y = first_order_plant(1, 30, gain=2.0)
+    model = GPSystemIdentifier(speed=speed, speed_time_constant=0.5, sampling_period=0.1,
+                               output_lags=1, input_lags=2, population_size=60, generations=6,
+                               function_set=("add", "sub", "mul", "tanh"),
+                               random_state=0).fit(u, y)
+    u0 = 0.2
+    linear = model.linearize(u0)
+    assert linear.is_equilibrium
+    step = 1e-4
+    n = 80
+    command = np.full((n, 1), u0)
+    command[5:] += step
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no divergence
+        free_run = model.predict(command, initial_output=np.full(model.max_lag_ + 1,
+                                                                 linear.output))
+    _, response, _ = signal.dlsim(linear.to_dlti(), command[:, 0] - u0,
+                                  x0=np.zeros(linear.A.shape[0]))
+    deviation = free_run - linear.output
+    scale = np.max(np.abs(response))
+    assert scale > 0, model.expression_
+    # Both take the input at row k into the output at row k + 1; the first max_lag_ + 1 rows
+    # of the free run are its initial state.
+    start = model.max_lag_ + 1
+    np.testing.assert_allclose(deviation[start:], response[start:, 0], rtol=0,
+                               atol=1e-3 * scale)
+
+
+def test_python_control_gets_the_same_system_with_names():
+    control = pytest.importorskip("control")
+    u, y = _second_order()
+    linear = GPSystemIdentifier(output_lags=1, input_lags=1, **LINEAR).fit(u, y).linearize(0.0)
+    system = linear.to_control()
+    assert system.dt == linear.dt and system.state_labels == linear.state_names
+    inputs = np.r_[np.zeros(3), np.ones(30)] * 1e-3
+    response = control.forced_response(system, U=inputs).outputs
+    _, expected, _ = signal.dlsim(linear.to_dlti(), inputs)
+    np.testing.assert_allclose(response, expected[:, 0], rtol=1e-12, atol=1e-15)
+
+
+def test_equilibria_of_a_bistable_model_are_all_found_and_the_choice_is_asked_for():
+    # y[k+1] = y[k] + 0.1 (u + y - y^3): three equilibria at u = 0 (-1, 0, 1), two stable.
+    layout = SimulationLayout(n_inputs=1)
+    program = parse("0.1 * (x1 + x0 - x0 * x0 * x0)", ["x0", "x1"], FS)
+    found = equilibria(program, layout, [0.0], (-3.0, 3.0))
+    np.testing.assert_allclose(found, [-1.0, 0.0, 1.0], atol=1e-12)
+    poles = [linearize(program, layout, [0.0], y, ["y", "u"]).poles[0] for y in found]
+    np.testing.assert_allclose(poles, [0.8, 1.1, 0.8], rtol=1e-12)
+
+
+def test_bad_operating_points_are_named(first_order_plant):
+    u, y = first_order_plant(0, 20)
+    model = GPSystemIdentifier(output_lags=0, input_lags=0, **LINEAR).fit(u, y)
+    with pytest.raises(ValueError, match="u must be 1 finite input"):
+        model.linearize([0.0, 1.0])
+    with pytest.raises(ValueError, match="u must be 1 finite input"):
+        model.linearize(np.nan)
+    with pytest.raises(ValueError, match="search must be"):
+        model.equilibria(0.0, search=(1.0, -1.0))
+    with pytest.raises(ValueError, match="stable equilibria in"):
+        model.linearize(0.0, search=(5.0, 6.0))  # no equilibrium there
+
+
+@pytest.mark.parametrize("speed", [None, "derived"])
+def test_the_state_update_steps_as_the_free_run(speed, first_order_plant):
+    u, y = first_order_plant(2, 30, gain=2.0)
+    model = GPSystemIdentifier(speed=speed, speed_time_constant=0.5, sampling_period=0.1,
+                               output_lags=2, input_lags=1, population_size=60, generations=4,
+                               function_set=("add", "sub", "mul", "tanh"),
+                               random_state=0).fit(u, y)
+    start = model.linearize(0.1)
+    command = np.r_[np.full(5, 0.1), np.linspace(0.1, 0.8, 60)]
+    free_run = model.predict(command[:, None],
+                             initial_output=np.full(model.max_lag_ + 1, start.output))
+    state, stepped = start.state, []
+    for value in command[model.max_lag_:-1]:
+        state = model.state_update(state, value)
+        stepped.append(state[0])
+    np.testing.assert_allclose(stepped, free_run[model.max_lag_ + 1:], rtol=1e-12, atol=1e-14)
+    with pytest.raises(ValueError, match="state must hold the model's"):
+        model.state_update(state[:-1], 0.0)
+
+
+def test_python_control_runs_the_whole_equation_as_the_free_run(first_order_plant):
+    control = pytest.importorskip("control")
+    u, y = first_order_plant(3, 20, gain=2.0)
+    model = GPSystemIdentifier(output_lags=1, input_lags=0, **dict(
+        LINEAR, function_set=("add", "sub", "mul", "tanh"))).fit(u, y)
+    system = model.to_control()
+    start = model.linearize(0.0)
+    command = np.r_[np.zeros(3), np.full(40, 0.5)]
+    free_run = model.predict(command[:, None],
+                             initial_output=np.full(model.max_lag_ + 1, start.output))
+    # From the free run's last initial sample on: the same state, then the same inputs.
+    tail = command[model.max_lag_:]
+    response = control.input_output_response(system, np.arange(tail.size), U=tail,
+                                             X0=start.state).outputs
+    np.testing.assert_allclose(response, free_run[model.max_lag_:], rtol=1e-12, atol=1e-14)
