@@ -122,7 +122,8 @@ def _search_tables(estimator) -> dict[str, tuple[pd.DataFrame, bool]]:
 def result_file_names(records) -> list[str]:
     """Every file :func:`write_results` may write for these record names."""
     return ["results.json", "metrics.csv", "history.csv", "runs.csv", "pareto_front.csv",
-            "candidates.csv", *(f"free_run_{record}.csv" for record in records), *FIGURE_NAMES]
+            "candidates.csv", *(f"free_run_{record}.csv" for record in records), *FIGURE_NAMES,
+            "report.html"]
 
 
 def write_search_results(estimator, directory: Path, run_info: dict[str, Any]) -> list[Path]:
@@ -169,7 +170,7 @@ def write_results(
 
     Figures are made when ``figures`` is true and matplotlib is installed; otherwise the return
     value simply lacks them (the CLI says why). ``quantity``, ``unit`` and ``command_unit``
-    label their axes (no unit where None).
+    label their axes (no unit where None). ``report.html`` shows everything on one page.
     """
     directory.mkdir(parents=True, exist_ok=True)
     written = []
@@ -188,8 +189,13 @@ def write_results(
     save_csv(result.candidates, "candidates.csv")
     for record in result.records:
         save_csv(_trajectories(result, record), f"free_run_{record}.csv")
+    drawn: list[Path] = []
     if figures:
         from ._figures import write_figures
 
-        written += write_figures(result, directory, quantity, unit, command_unit)
+        drawn = write_figures(result, directory, quantity, unit, command_unit)
+        written += drawn
+    from ._report import write_report  # the page shows what was written above
+
+    written.append(write_report(result, directory, run_info, drawn))
     return written
