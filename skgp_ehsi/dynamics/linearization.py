@@ -113,6 +113,30 @@ class Linearization:
         b, c, d = self.B[:, input], self.C[0], self.D[0, input]
         return np.array([c @ np.linalg.solve(zk * identity - self.A, b) + d for zk in z])
 
+    def bandwidth(self, input: int = 0) -> float:
+        """The lowest frequency [rad/s] at which the gain from input ``input`` falls to
+        ``1/sqrt(2)`` of its static gain (-3 dB); NaN when the static gain is not finite
+        (an integrator) or 0, or when the gain stays above that up to the Nyquist
+        frequency."""
+        from scipy.optimize import brentq
+
+        static = abs(self.static_gain[input])
+        if not np.isfinite(static) or static == 0.0:
+            return np.nan
+        nyquist = np.pi / self.dt
+        grid = np.logspace(np.log10(1e-6 * nyquist), np.log10(nyquist), 600)
+        below = np.abs(self.frequency_response(grid, input)) < static / np.sqrt(2.0)
+        if not below.any():
+            return np.nan
+        k = int(np.argmax(below))
+        if k == 0:
+            return float(grid[0])
+
+        def excess(w: float) -> float:
+            return abs(self.frequency_response([w], input)[0]) - static / np.sqrt(2.0)
+
+        return float(brentq(excess, grid[k - 1], grid[k], xtol=1e-12 * grid[k]))
+
     def to_dlti(self, input: int | None = None):
         """:class:`scipy.signal.StateSpace` (discrete, ``dt``) of every input, or of one."""
         from scipy import signal

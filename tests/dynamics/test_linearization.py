@@ -29,6 +29,17 @@ def _second_order(seed=0, n=600):
     return u[:, None], y
 
 
+def _nonlinear_model(plant, speed, output_lags, input_lags, generations):
+    """An evolved nonlinear model of ``plant``'s ``(u, y)`` with the speed filter (or none)
+    and lags in its state."""
+    u, y = plant
+    return GPSystemIdentifier(speed=speed, speed_time_constant=0.5, sampling_period=0.1,
+                              output_lags=output_lags, input_lags=input_lags,
+                              population_size=60, generations=generations,
+                              function_set=("add", "sub", "mul", "tanh"),
+                              random_state=0).fit(u, y)
+
+
 def test_a_first_order_plant_gives_its_pole_and_gain(first_order_plant):
     # y[k+1] = 0.9 y[k] + 0.1 tanh(u[k]) around u = 0: pole 0.9, gain d(tanh)/du = 1.
     u, y = first_order_plant(0, 40)
@@ -40,6 +51,9 @@ def test_a_first_order_plant_gives_its_pole_and_gain(first_order_plant):
     assert linear.poles[0] == pytest.approx(0.9, rel=1e-6), model.expression_
     assert linear.static_gain[0] == pytest.approx(1.0, rel=1e-6), model.expression_
     assert linear.state_names == ["y"] and linear.input_names == ["u0"]
+    # A first-order lag 0.1 / (z - 0.9) at dt = 1: |G| = 1/sqrt(2) where
+    # |e^{jw} - 0.9| = 0.1 sqrt(2), i.e. cos(w) = (1 + 0.81 - 0.02) / 1.8.
+    assert linear.bandwidth() == pytest.approx(np.arccos(1.79 / 1.8), rel=1e-5)
 
 
 def test_the_lags_of_a_second_order_plant_give_its_poles_and_gain():
@@ -66,11 +80,7 @@ def test_the_state_space_steps_as_the_models_free_run_on_small_inputs(speed, fir
     # A nonlinear model, with the speed filter and lags in the state: the linear response to
     # a small input step around an equilibrium matches the model's own free run to second
     # order in the step.
-    u, y = first_order_plant(1, 30, gain=2.0)
-    model = GPSystemIdentifier(speed=speed, speed_time_constant=0.5, sampling_period=0.1,
-                               output_lags=1, input_lags=2, population_size=60, generations=6,
-                               function_set=("add", "sub", "mul", "tanh"),
-                               random_state=0).fit(u, y)
+    model = _nonlinear_model(first_order_plant(1, 30, gain=2.0), speed, 1, 2, 6)
     u0 = 0.2
     linear = model.linearize(u0)
     assert linear.is_equilibrium
@@ -131,11 +141,7 @@ def test_bad_operating_points_are_named(first_order_plant):
 
 @pytest.mark.parametrize("speed", [None, "derived"])
 def test_the_state_update_steps_as_the_free_run(speed, first_order_plant):
-    u, y = first_order_plant(2, 30, gain=2.0)
-    model = GPSystemIdentifier(speed=speed, speed_time_constant=0.5, sampling_period=0.1,
-                               output_lags=2, input_lags=1, population_size=60, generations=4,
-                               function_set=("add", "sub", "mul", "tanh"),
-                               random_state=0).fit(u, y)
+    model = _nonlinear_model(first_order_plant(2, 30, gain=2.0), speed, 2, 1, 4)
     start = model.linearize(0.1)
     command = np.r_[np.full(5, 0.1), np.linspace(0.1, 0.8, 60)]
     free_run = model.predict(command[:, None],
