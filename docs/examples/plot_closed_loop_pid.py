@@ -1,6 +1,6 @@
 """
 From equation to controller: a PID designed on the identified arm, run on the arm itself
-=======================================================================================
+========================================================================================
 
 The bundled arm is identified from its training record; the equation is linearised where the
 arm will work (0.3 rad); a PID controller is tuned on that linear model; and the same PID then
