@@ -30,6 +30,7 @@ from ._identifier_data import (
     regressor_names,
     trajectory,
 )
+from ._identifier_linear import PREDICT_BOUND_FACTOR, LinearModelsMixin
 from ._identifier_selection import choose_model, split_tails
 from ._orders import choose_orders
 from ._progress import progress_reporter
@@ -42,14 +43,6 @@ from ._results import (
     warn_if_poles,
 )
 from .dynamics import SimulationDivergedWarning, filter_coefficient, speed_step
-from .dynamics.linearization import (
-    Linearization,
-    equilibria,
-    linearize,
-    operating_point,
-    state_and_input_names,
-    state_update,
-)
 from .gp.primitives import DEFAULT_FUNCTION_SET
 from .gp.runs import best_run, run_independent
 from .gp.schedule import run_with_switch
@@ -61,12 +54,9 @@ __all__ = ["GPSystemIdentifier"]
 
 _GP_CONSTRAINTS = {k: v for k, v in GP_PARAMETER_CONSTRAINTS.items()
                    if k not in IDENTIFIER_EXCLUDED}
-# predict() stops a trajectory beyond this multiple of the largest training |output|, as the
-# dynamics module's free run does: far beyond a stable model, far below float overflow.
-_PREDICT_BOUND_FACTOR = 1e3
 
 
-class GPSystemIdentifier(RegressorMixin, BaseEstimator):
+class GPSystemIdentifier(LinearModelsMixin, RegressorMixin, BaseEstimator):
     """Identify a dynamic system by genetic programming, scored by its simulation error.
 
     The model is one-step, ``y[k+1] = y[k] + f(y[k], y'[k], u[k], lags)`` (or ``y[k+1] = f``
@@ -418,7 +408,7 @@ engine, random_state, verbose
         config = build_config(self.get_params(deep=False), layout.n_features)
         seeds = check_random_state(self.random_state).randint(2**31 - 1, size=self.n_outputs_)
         scale = max(float(np.max(np.abs(np.concatenate(records.outputs)))), 1.0)
-        self._band = (-_PREDICT_BOUND_FACTOR * scale, _PREDICT_BOUND_FACTOR * scale)
+        self._band = (-PREDICT_BOUND_FACTOR * scale, PREDICT_BOUND_FACTOR * scale)
         self.programs_, self.expressions_, self.histories_, self.feature_names_ = [], [], [], []
         self.candidates_ = []
         for o, (names, trajectories) in enumerate(zip(all_names, per_output, strict=True)):
@@ -623,106 +613,6 @@ engine, random_state, verbose
         if not np.all(np.isfinite(predicted)):
             return -np.inf
         return float(r2_score(measured, predicted))
-
-    # -- linear models -------------------------------------------------------------------------
-
-    def equilibria(self, u, output=0, search=None) -> np.ndarray:
-        """Outputs at which the constant input(s) ``u`` hold output ``output``'s model at rest.
-
-        Parameters
-        ----------
-        u : float or array-like of shape (n_inputs,)
-        output : int, default=0
-        search : (float, float) or None, default=None
-            The output range searched; None: twice the largest training output magnitude
-            (at least 1) on each side of 0.
-
-        Returns
-        -------
-        outputs : ndarray
-            Sorted; see :func:`skgp_ehsi.dynamics.linearization.equilibria`.
-        """
-        check_is_fitted(self)
-        return equilibria(self.programs_[output], self._layout(), self._operating_input(u),
-                          self._search(search))
-
-    def linearize(self, u, y=None, output=0, search=None) -> Linearization:
-        """The discrete-time state space of output ``output``'s model at rest.
-
-        Parameters
-        ----------
-        u : float or array-like of shape (n_inputs,)
-            The constant input(s) of the operating point.
-        y : float or None, default=None
-            The output at the operating point (every lag equal to it, derivatives 0); None:
-            the stable equilibrium under ``u`` (a ValueError lists the equilibria when there
-            is none or more than one in ``search``).
-        output : int, default=0
-        search : (float, float) or None, default=None
-            As in :meth:`equilibria`.
-
-        Returns
-        -------
-        Linearization
-            ``A, B, C, D``, ``poles``, ``static_gain``, ``pole_table()``, ``to_dlti()``,
-            ``to_control()``; see :mod:`skgp_ehsi.dynamics.linearization`.
-        """
-        check_is_fitted(self)
-        program, layout, u = self.programs_[output], self._layout(), self._operating_input(u)
-        names = self.feature_names_[output]
-        if y is None:
-            y = operating_point(program, layout, u, names, self._search(search))
-        return linearize(program, layout, u, float(y), names)
-
-    def state_update(self, state, u, output=0) -> np.ndarray:
-        """One step of output ``output``'s model: the next state from ``state`` and input(s)
-        ``u``, on the state of :meth:`linearize` (``Linearization.state_names``; its
-        ``state`` is a start). Closes a loop around the equation, one sample at a time; see
-        :func:`skgp_ehsi.dynamics.linearization.state_update`."""
-        check_is_fitted(self)
-        layout = self._layout()
-        state = np.asarray(state, dtype=float).ravel()
-        n_states = 1 + layout.n_derivatives + layout.output_lags + (
-            layout.n_inputs * layout.input_lags)
-        if state.size != n_states:
-            raise ValueError(f"state must hold the model's {n_states} states, got "
-                             f"{state.size}.")
-        return state_update(self.programs_[output], layout, state, self._operating_input(u))
-
-    def to_control(self, output=0):
-        """The whole equation of output ``output`` as a python-control ``NonlinearIOSystem``
-        (discrete, the sampling period), on the state of :meth:`linearize` (the optional
-        ``control`` extra)."""
-        check_is_fitted(self)
-        try:
-            import control
-        except ImportError as error:
-            from ._extras import install_hint
-
-            raise ImportError(f"to_control needs python-control: {install_hint('control')}"
-                              ) from error
-        program, layout = self.programs_[output], self._layout()
-        states, inputs = state_and_input_names(layout, self.feature_names_[output])
-        return control.nlsys(
-            lambda t, x, u, params: state_update(program, layout, x, u),
-            lambda t, x, u, params: x[:1], dt=self.sampling_period_,
-            states=states, inputs=inputs, outputs=["y"])
-
-    def _operating_input(self, u) -> np.ndarray:
-        u = np.asarray(u, dtype=float).ravel()
-        if u.size != self.n_features_in_ or not np.all(np.isfinite(u)):
-            raise ValueError(f"u must be {self.n_features_in_} finite input value(s), got "
-                             f"{u.tolist()}.")
-        return u
-
-    def _search(self, search) -> tuple[float, float]:
-        if search is None:
-            scale = self._band[1] / _PREDICT_BOUND_FACTOR
-            return (-2.0 * scale, 2.0 * scale)
-        low, high = (float(v) for v in search)
-        if not (np.isfinite(low) and np.isfinite(high) and low < high):
-            raise ValueError(f"search must be (low, high) with low < high, got {search!r}.")
-        return low, high
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()

@@ -31,3 +31,21 @@ def _first_order_plant(seed: int, n_steps: int, hold: int = 10, gain: float = 1.
     for k in range(u.shape[0] - 1):
         y[k + 1] = 0.9 * y[k] + 0.1 * np.tanh(gain * u[k, 0])
     return u, y
+
+
+@pytest.fixture
+def nonlinear_model():
+    """A maker of an evolved nonlinear :class:`~skgp_ehsi.GPSystemIdentifier` of a plant's
+    ``(u, y)``, with the speed filter (or none) and lags in its state."""
+    return _nonlinear_model
+
+
+def _nonlinear_model(plant, speed, output_lags: int, input_lags: int, generations: int):
+    from skgp_ehsi import GPSystemIdentifier
+
+    u, y = plant
+    return GPSystemIdentifier(speed=speed, speed_time_constant=0.5, sampling_period=0.1,
+                              output_lags=output_lags, input_lags=input_lags,
+                              population_size=60, generations=generations,
+                              function_set=("add", "sub", "mul", "tanh"),
+                              random_state=0).fit(u, y)

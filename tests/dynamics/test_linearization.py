@@ -29,17 +29,6 @@ def _second_order(seed=0, n=600):
     return u[:, None], y
 
 
-def _nonlinear_model(plant, speed, output_lags, input_lags, generations):
-    """An evolved nonlinear model of ``plant``'s ``(u, y)`` with the speed filter (or none)
-    and lags in its state."""
-    u, y = plant
-    return GPSystemIdentifier(speed=speed, speed_time_constant=0.5, sampling_period=0.1,
-                              output_lags=output_lags, input_lags=input_lags,
-                              population_size=60, generations=generations,
-                              function_set=("add", "sub", "mul", "tanh"),
-                              random_state=0).fit(u, y)
-
-
 def test_a_first_order_plant_gives_its_pole_and_gain(first_order_plant):
     # y[k+1] = 0.9 y[k] + 0.1 tanh(u[k]) around u = 0: pole 0.9, gain d(tanh)/du = 1.
     u, y = first_order_plant(0, 40)
@@ -76,11 +65,12 @@ def test_the_lags_of_a_second_order_plant_give_its_poles_and_gain():
 
 
 @pytest.mark.parametrize("speed", [None, "derived"])
-def test_the_state_space_steps_as_the_models_free_run_on_small_inputs(speed, first_order_plant):
+def test_the_state_space_steps_as_the_models_free_run_on_small_inputs(
+        speed, first_order_plant, nonlinear_model):
     # A nonlinear model, with the speed filter and lags in the state: the linear response to
     # a small input step around an equilibrium matches the model's own free run to second
     # order in the step.
-    model = _nonlinear_model(first_order_plant(1, 30, gain=2.0), speed, 1, 2, 6)
+    model = nonlinear_model(first_order_plant(1, 30, gain=2.0), speed, 1, 2, 6)
     u0 = 0.2
     linear = model.linearize(u0)
     assert linear.is_equilibrium
@@ -124,49 +114,3 @@ def test_equilibria_of_a_bistable_model_are_all_found_and_the_choice_is_asked_fo
     np.testing.assert_allclose(found, [-1.0, 0.0, 1.0], atol=1e-12)
     poles = [linearize(program, layout, [0.0], y, ["y", "u"]).poles[0] for y in found]
     np.testing.assert_allclose(poles, [0.8, 1.1, 0.8], rtol=1e-12)
-
-
-def test_bad_operating_points_are_named(first_order_plant):
-    u, y = first_order_plant(0, 20)
-    model = GPSystemIdentifier(output_lags=0, input_lags=0, **LINEAR).fit(u, y)
-    with pytest.raises(ValueError, match="u must be 1 finite input"):
-        model.linearize([0.0, 1.0])
-    with pytest.raises(ValueError, match="u must be 1 finite input"):
-        model.linearize(np.nan)
-    with pytest.raises(ValueError, match="search must be"):
-        model.equilibria(0.0, search=(1.0, -1.0))
-    with pytest.raises(ValueError, match="stable equilibria in"):
-        model.linearize(0.0, search=(5.0, 6.0))  # no equilibrium there
-
-
-@pytest.mark.parametrize("speed", [None, "derived"])
-def test_the_state_update_steps_as_the_free_run(speed, first_order_plant):
-    model = _nonlinear_model(first_order_plant(2, 30, gain=2.0), speed, 2, 1, 4)
-    start = model.linearize(0.1)
-    command = np.r_[np.full(5, 0.1), np.linspace(0.1, 0.8, 60)]
-    free_run = model.predict(command[:, None],
-                             initial_output=np.full(model.max_lag_ + 1, start.output))
-    state, stepped = start.state, []
-    for value in command[model.max_lag_:-1]:
-        state = model.state_update(state, value)
-        stepped.append(state[0])
-    np.testing.assert_allclose(stepped, free_run[model.max_lag_ + 1:], rtol=1e-12, atol=1e-14)
-    with pytest.raises(ValueError, match="state must hold the model's"):
-        model.state_update(state[:-1], 0.0)
-
-
-def test_python_control_runs_the_whole_equation_as_the_free_run(first_order_plant):
-    control = pytest.importorskip("control")
-    u, y = first_order_plant(3, 20, gain=2.0)
-    model = GPSystemIdentifier(output_lags=1, input_lags=0, **dict(
-        LINEAR, function_set=("add", "sub", "mul", "tanh"))).fit(u, y)
-    system = model.to_control()
-    start = model.linearize(0.0)
-    command = np.r_[np.zeros(3), np.full(40, 0.5)]
-    free_run = model.predict(command[:, None],
-                             initial_output=np.full(model.max_lag_ + 1, start.output))
-    # From the free run's last initial sample on: the same state, then the same inputs.
-    tail = command[model.max_lag_:]
-    response = control.input_output_response(system, np.arange(tail.size), U=tail,
-                                             X0=start.state).outputs
-    np.testing.assert_allclose(response, free_run[model.max_lag_:], rtol=1e-12, atol=1e-14)

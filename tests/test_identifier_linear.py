@@ -1,0 +1,56 @@
+"""The operating-point methods of GPSystemIdentifier: named errors, one step of the equation
+and the python-control system, each against the estimator's own free run."""
+
+import numpy as np
+import pytest
+
+from skgp_ehsi import GPSystemIdentifier
+
+LINEAR = dict(population_size=30, generations=3, speed=None, function_set=("add", "mul"),
+              random_state=0)
+
+
+def test_bad_operating_points_are_named(first_order_plant):
+    u, y = first_order_plant(0, 20)
+    model = GPSystemIdentifier(output_lags=0, input_lags=0, **LINEAR).fit(u, y)
+    with pytest.raises(ValueError, match="u must be 1 finite input"):
+        model.linearize([0.0, 1.0])
+    with pytest.raises(ValueError, match="u must be 1 finite input"):
+        model.linearize(np.nan)
+    with pytest.raises(ValueError, match="search must be"):
+        model.equilibria(0.0, search=(1.0, -1.0))
+    with pytest.raises(ValueError, match="stable equilibria in"):
+        model.linearize(0.0, search=(5.0, 6.0))  # no equilibrium there
+
+
+@pytest.mark.parametrize("speed", [None, "derived"])
+def test_the_state_update_steps_as_the_free_run(speed, first_order_plant, nonlinear_model):
+    model = nonlinear_model(first_order_plant(2, 30, gain=2.0), speed, 2, 1, 4)
+    start = model.linearize(0.1)
+    command = np.r_[np.full(5, 0.1), np.linspace(0.1, 0.8, 60)]
+    free_run = model.predict(command[:, None],
+                             initial_output=np.full(model.max_lag_ + 1, start.output))
+    state, stepped = start.state, []
+    for value in command[model.max_lag_:-1]:
+        state = model.state_update(state, value)
+        stepped.append(state[0])
+    np.testing.assert_allclose(stepped, free_run[model.max_lag_ + 1:], rtol=1e-12, atol=1e-14)
+    with pytest.raises(ValueError, match="state must hold the model's"):
+        model.state_update(state[:-1], 0.0)
+
+
+def test_python_control_runs_the_whole_equation_as_the_free_run(first_order_plant):
+    control = pytest.importorskip("control")
+    u, y = first_order_plant(3, 20, gain=2.0)
+    model = GPSystemIdentifier(output_lags=1, input_lags=0, **dict(
+        LINEAR, function_set=("add", "sub", "mul", "tanh"))).fit(u, y)
+    system = model.to_control()
+    start = model.linearize(0.0)
+    command = np.r_[np.zeros(3), np.full(40, 0.5)]
+    free_run = model.predict(command[:, None],
+                             initial_output=np.full(model.max_lag_ + 1, start.output))
+    # From the free run's last initial sample on: the same state, then the same inputs.
+    tail = command[model.max_lag_:]
+    response = control.input_output_response(system, np.arange(tail.size), U=tail,
+                                             X0=start.state).outputs
+    np.testing.assert_allclose(response, free_run[model.max_lag_:], rtol=1e-12, atol=1e-14)
