@@ -1,4 +1,5 @@
-"""The control engineer's bridge of GPSystemIdentifier: equilibria, linearisation, one step.
+"""The control engineer's bridge of GPSystemIdentifier: equilibria, linearisation, one step,
+and the model's answer to the steps of a measured record.
 
 A mixin so that the estimator's module keeps to fitting and free run; it reads only what
 ``fit`` learned (``programs_``, ``feature_names_``, ``sampling_period_``, the layout and the
@@ -8,8 +9,10 @@ predict band).
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 from sklearn.utils.validation import check_is_fitted
 
+from ._identifier_data import read_records
 from .dynamics.linearization import (
     Linearization,
     equilibria,
@@ -18,6 +21,7 @@ from .dynamics.linearization import (
     state_and_input_names,
     state_update,
 )
+from .dynamics.steps import find_steps
 
 __all__ = ["PREDICT_BOUND_FACTOR", "LinearModelsMixin"]
 
@@ -110,6 +114,64 @@ class LinearModelsMixin:
             lambda t, x, u, params: state_update(program, layout, x, u),
             lambda t, x, u, params: x[:1], dt=self.sampling_period_,
             states=states, inputs=inputs, outputs=["y"])
+
+    def step_responses(self, X, y=None, *, input=0, output=0, min_size=0.1,
+                       min_hold=10) -> pd.DataFrame:
+        """The model against a measured record around each step of one of its inputs.
+
+        Every step of input ``input`` (:func:`skgp_ehsi.dynamics.steps.find_steps`: a jump of
+        at least ``min_size`` of the input's range, held ``min_hold`` samples before and
+        after) gets a free run of its own: from the measured outputs just before it (as many
+        samples as the step was held before, at least ``max_lag_ + 1``) to the end of its
+        hold, fed the measured inputs. Steps too close to the record's start for that
+        initial state are left out.
+
+        Parameters
+        ----------
+        X : array-like, DataFrame record or list of records
+            As in :meth:`score`.
+        y : array-like, list or None
+            Measured outputs, as in :meth:`score`.
+        input, output : int, default=0
+        min_size : float, default=0.1
+        min_hold : int, default=10
+
+        Returns
+        -------
+        responses : DataFrame
+            One row per sample of each step's window: ``record``, ``step`` (numbered from
+            0 over all records), ``size`` (the input's jump), ``sample`` (index in the
+            record), ``time`` (from the step, in units of the sampling period's),
+            ``input``, ``measured``, ``simulated`` (NaN after a divergence).
+        """
+        check_is_fitted(self)
+        for name, value, limit in (("input", input, self.n_features_in_),
+                                   ("output", output, self.n_outputs_)):
+            if int(value) != value or not 0 <= value < limit:
+                raise ValueError(f"{name} must be an index below {limit}, got {value!r}.")
+        records = read_records(self, X, y, reset=False, record_mode=self._record_mode,
+                               need_outputs=True)
+        frames, number = [], 0
+        for r, (u, measured) in enumerate(zip(records.inputs, records.outputs, strict=True)):
+            speed = records.speeds[r] if records.speeds is not None else None
+            for step in find_steps(u[:, input], min_size=min_size, min_hold=min_hold):
+                start = step.index - max(min_hold, self.max_lag_ + 1)
+                if start < 0:
+                    continue
+                window = slice(start, step.index + step.hold)
+                simulated = self._simulate(u[window], measured[window],
+                                           None if speed is None else speed[window])
+                samples = np.arange(window.start, window.stop)
+                frames.append(pd.DataFrame({
+                    "record": r, "step": number, "size": step.size, "sample": samples,
+                    "time": (samples - step.index) * self.sampling_period_,
+                    "input": u[window, input], "measured": measured[window, output],
+                    "simulated": simulated[:, output]}))
+                number += 1
+        columns = ["record", "step", "size", "sample", "time", "input", "measured",
+                   "simulated"]
+        return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(
+            columns=columns)
 
     def _operating_input(self, u) -> np.ndarray:
         u = np.asarray(u, dtype=float).ravel()

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from skgp_ehsi import GPSystemIdentifier
+from skgp_ehsi.dynamics.steps import find_steps
 
 LINEAR = dict(population_size=30, generations=3, speed=None, function_set=("add", "mul"),
               random_state=0)
@@ -54,3 +55,33 @@ def test_python_control_runs_the_whole_equation_as_the_free_run(first_order_plan
     response = control.input_output_response(system, np.arange(tail.size), U=tail,
                                              X0=start.state).outputs
     np.testing.assert_allclose(response, free_run[model.max_lag_:], rtol=1e-12, atol=1e-14)
+
+
+def test_step_responses_are_free_runs_from_the_measured_state_before_each_step(
+        first_order_plant, nonlinear_model):
+    model = nonlinear_model(first_order_plant(4, 12, hold=15, gain=2.0), "derived", 1, 1, 3)
+    u, y = first_order_plant(5, 8, hold=15, gain=2.0)
+    responses = model.step_responses(u, y, min_hold=10)
+    steps = find_steps(u[:, 0], min_hold=10)
+    assert len(steps) >= 3 and sorted(responses["step"].unique()) == list(range(len(steps)))
+    start = max(10, model.max_lag_ + 1)
+    for number, step in enumerate(steps):
+        window = responses[responses["step"] == number]
+        assert window["sample"].tolist() == list(range(step.index - start,
+                                                       step.index + step.hold))
+        assert window["size"].iloc[0] == step.size
+        part = slice(step.index - start, step.index + step.hold)
+        expected = model.predict(u[part], initial_output=y[part][: model.max_lag_ + 1])
+        np.testing.assert_array_equal(window["simulated"], expected)
+        np.testing.assert_array_equal(window["measured"], y[part])
+        assert window.loc[window["sample"] == step.index, "time"].item() == 0.0
+    # A step one sample after the start, held one sample before it, leaves too little for the
+    # model's two initial samples: it is left out.
+    cut = steps[0].index - 1
+    found = find_steps(u[cut:, 0], min_hold=1)
+    assert found[0].index == 1
+    kept = model.step_responses(u[cut:], y[cut:], min_hold=1)
+    assert kept["step"].nunique() == len(found) - 1
+    assert model.max_lag_ == 1 and kept["sample"].min() == found[1].index - 2
+    with pytest.raises(ValueError, match="input must be an index below 1"):
+        model.step_responses(u, y, input=1)

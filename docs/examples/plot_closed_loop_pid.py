@@ -23,7 +23,7 @@ from scipy.optimize import minimize
 
 from skgp_ehsi import GPSystemIdentifier
 from skgp_ehsi.datasets import ArmSimulator, load_actuator_records
-from skgp_ehsi.plotting import plot_bode
+from skgp_ehsi.plotting import plot_bode, plot_measured_steps
 
 records = load_actuator_records()
 model = GPSystemIdentifier(speed="derived", speed_time_constant=0.02, population_size=60,
@@ -37,6 +37,12 @@ linear = model.linearize(hold, y=operating_angle)
 print(linear.pole_table().round(4).to_string(index=False))
 print("static gain [rad/V]:", linear.static_gain.round(3))
 plot_bode(linear, labels=[f"at {operating_angle} rad"])
+
+# %%
+# Before designing on it, look at the equation against steps it was not fitted on: the
+# second validation record's four largest command steps, each a free run from the measured
+# angle just before the step.
+plot_measured_steps(model, records["validation_2"], min_hold=20, quantity="angle", unit="rad")
 
 # %%
 # Tune a PID on the linear model

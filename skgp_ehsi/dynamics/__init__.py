@@ -5,7 +5,8 @@ with :func:`make_one_step_data`; fit any scikit-learn regressor on them; then ju
 matters, in free run (:func:`simulate_record`, :func:`simulate_free_run`) or k steps ahead
 (:func:`predict_k_step`), with :func:`rms_error`, :func:`nrmse` and :func:`fit_percent`; take
 the linear model of an identified system around an operating point with :func:`linearize`
-(``GPSystemIdentifier.linearize``) and its equilibria with :func:`equilibria`.
+(``GPSystemIdentifier.linearize``) and its equilibria with :func:`equilibria`; find the held
+steps of a measured input with :func:`find_steps`.
 """
 
 from ._records import LINE_INDEX, RECORD_COLUMNS, infer_sampling_period, validate_record
@@ -21,6 +22,7 @@ from .simulate import (
     simulate_free_run,
     simulate_record,
 )
+from .steps import Step, find_steps
 
 __all__ = [
     "LINE_INDEX",
@@ -30,10 +32,12 @@ __all__ = [
     "Linearization",
     "SimulationDivergedWarning",
     "SimulationResult",
+    "Step",
     "derive_speed",
     "equilibria",
     "feature_names",
     "filter_coefficient",
+    "find_steps",
     "fit_percent",
     "infer_sampling_period",
     "lag_matrix",

@@ -12,9 +12,10 @@ into ``ax`` when given (one Axes, or one per panel) or into a new figure, and re
 - :func:`plot_bode`: frequency responses of linearisations at operating points.
 - :func:`plot_static_gain`: an identified model's equilibria against a constant input.
 - :func:`plot_step_response`: an identified model's step response against its linearisation's.
+- :func:`plot_measured_steps`: an identified model against a measured record at its steps.
 """
 
-from ._linear import plot_bode, plot_static_gain, plot_step_response
+from ._linear import plot_bode, plot_measured_steps, plot_static_gain, plot_step_response
 from ._model import plot_history, plot_pareto_front, plot_tree
 from ._series import plot_commands, plot_residuals, plot_trajectories
 
@@ -22,6 +23,7 @@ __all__ = [
     "plot_bode",
     "plot_commands",
     "plot_history",
+    "plot_measured_steps",
     "plot_pareto_front",
     "plot_residuals",
     "plot_static_gain",

@@ -8,7 +8,7 @@ import numpy as np
 
 from .._extras import install_hint
 
-__all__ = ["metric_label", "new_axes", "panel_result", "pyplot"]
+__all__ = ["as_text", "metric_label", "new_axes", "panel_result", "pyplot"]
 
 _INSTALL = install_hint("plot")
 
@@ -40,15 +40,15 @@ def new_axes(ax: Any, n: int = 1, *, figsize: tuple[float, float] | None = None)
 
 def with_unit(text: str, unit: str | None) -> str:
     """``"position [rad]"``, or the bare text when the unit is not known."""
-    return _literal(f"{text} [{unit}]" if unit else text)
+    return as_text(f"{text} [{unit}]" if unit else text)
 
 
 def amount(value: float, unit: str | None) -> str:
     """``"0.012 rad"``, or the bare number when the unit is not known."""
-    return _literal(f"{value:.3g} {unit}" if unit else f"{value:.3g}")
+    return as_text(f"{value:.3g} {unit}" if unit else f"{value:.3g}")
 
 
-def _literal(text: str) -> str:
+def as_text(text: str) -> str:
     # A user's name or unit is text, never matplotlib mathtext: "$" is escaped.
     return text.replace("$", r"\$")
 

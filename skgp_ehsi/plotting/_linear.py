@@ -1,5 +1,6 @@
-"""Figures of an identified model's linear behaviour: Bode plots of its linearisations, its
-static characteristic, and its response to an input step against the linear prediction."""
+"""Figures of an identified model's step and linear behaviour: Bode plots of its
+linearisations, its static characteristic, its response to an input step against the linear
+prediction, and its answer to a measured record's steps."""
 
 from __future__ import annotations
 
@@ -8,9 +9,9 @@ from typing import Any
 
 import numpy as np
 
-from ._base import new_axes, panel_result, with_unit
+from ._base import as_text, new_axes, panel_result, with_unit
 
-__all__ = ["plot_bode", "plot_static_gain", "plot_step_response"]
+__all__ = ["plot_bode", "plot_measured_steps", "plot_static_gain", "plot_step_response"]
 
 
 def plot_bode(linearizations: Any, *, input: int = 0, frequencies: Any = None,
@@ -167,3 +168,63 @@ def plot_step_response(model: Any, u: Any, step: Any, *, n_samples: int = 200,
     ax.legend(fontsize="small")
     ax.grid(True, alpha=0.3)
     return ax
+
+
+def plot_measured_steps(model: Any, X: Any, y: Any = None, *, input: int = 0, output: int = 0,
+                        max_steps: int = 4, min_size: float = 0.1, min_hold: int = 10,
+                        ax: Any = None, quantity: str = "output", unit: str | None = None):
+    """The identified model against a measured record at the record's largest input steps.
+
+    Each panel is one step of :meth:`~skgp_ehsi.GPSystemIdentifier.step_responses`: the
+    measured output and the model's free run from the measured state just before the step,
+    with the window's RMS error in the legend.
+
+    Parameters
+    ----------
+    model : fitted GPSystemIdentifier
+    X, y : as in :meth:`~skgp_ehsi.GPSystemIdentifier.score`
+    input, output : int, default=0
+    max_steps : int, default=4
+        How many steps to draw: the largest jumps, in time order.
+    min_size, min_hold : float, int
+        As in :func:`skgp_ehsi.dynamics.steps.find_steps`.
+    ax : ``max_steps`` matplotlib Axes (or as many as there are steps), optional
+    quantity, unit : str, default="output", None
+
+    Returns
+    -------
+    axes : ndarray of Axes, one per step drawn
+
+    Raises
+    ------
+    ValueError
+        When the record has no step of that size and hold.
+    """
+    if int(max_steps) != max_steps or max_steps < 1:
+        raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}.")
+    responses = model.step_responses(X, y, input=input, output=output, min_size=min_size,
+                                     min_hold=min_hold)
+    if responses.empty:
+        raise ValueError(f"no step of input {input} of at least {min_size} of its range, held "
+                         f"{min_hold} samples before and after, in this record.")
+    sizes = responses.groupby("step")["size"].first()
+    chosen = sorted(sizes.abs().sort_values(ascending=False, kind="stable").index[:max_steps])
+    axes = new_axes(ax, len(chosen), figsize=(7.0, 2.4 * len(chosen) + 0.6))
+    names = getattr(model, "feature_names_in_", None)
+    input_name = as_text(str(names[input])) if names is not None else f"input {input}"
+    for axis, number in zip(axes, chosen, strict=True):
+        window = responses[responses["step"] == number]
+        error = np.sqrt(np.mean((window["measured"] - window["simulated"]) ** 2))
+        axis.plot(window["time"], window["measured"], label="measured")
+        axis.plot(window["time"], window["simulated"], "--",
+                  label=f"identified model (RMS {error:.3g})")
+        axis.axvline(0.0, color="grey", linewidth=0.8)
+        axis.set_ylabel(with_unit(quantity, unit))
+        at = int(window.loc[window["time"] == 0.0, "sample"].iloc[0])
+        axis.set_title(f"Step of {input_name} by {sizes[number]:.3g} at sample {at}",
+                       fontsize="medium")
+        axis.legend(fontsize="small")
+        axis.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("time from the step [s]" if model.sampling_period_ != 1.0
+                        else "samples from the step")
+    return panel_result(axes)

@@ -10,7 +10,12 @@ import pytest
 
 from skgp_ehsi import GPSystemIdentifier
 from skgp_ehsi.dynamics import Linearization
-from skgp_ehsi.plotting import plot_bode, plot_static_gain, plot_step_response
+from skgp_ehsi.plotting import (
+    plot_bode,
+    plot_measured_steps,
+    plot_static_gain,
+    plot_step_response,
+)
 
 
 @pytest.fixture(autouse=True)
@@ -72,3 +77,27 @@ def test_a_small_step_of_the_model_follows_its_linearisation(model):
     assert change == pytest.approx(0.01 * (1 - np.tanh(0.3) ** 2), rel=0.05)
     np.testing.assert_allclose(free_run, linear, atol=0.02 * abs(change))
     assert ax.get_xlabel() == "time [s]"
+
+
+def test_measured_steps_draw_the_largest_steps_against_the_records(model):
+    rng = np.random.default_rng(1)
+    u = np.repeat(rng.uniform(-1.5, 1.5, 12), 15)[:, None]
+    y = np.zeros(u.shape[0])
+    for k in range(u.shape[0] - 1):
+        y[k + 1] = 0.9 * y[k] + 0.1 * np.tanh(u[k, 0])
+    axes = plot_measured_steps(model, u, y, max_steps=3)
+    responses = model.step_responses(u, y)
+    sizes = responses.groupby("step")["size"].first()
+    largest = sorted(sizes.abs().sort_values(ascending=False).index[:3])
+    assert len(axes) == 3 and len(sizes) > 3
+    for axis, number in zip(axes, largest, strict=True):
+        measured, simulated = (line.get_ydata() for line in axis.get_lines()[:2])
+        window = responses[responses["step"] == number]
+        np.testing.assert_array_equal(measured, window["measured"])
+        np.testing.assert_array_equal(simulated, window["simulated"])
+        error = np.sqrt(np.mean((measured - simulated) ** 2))
+        assert f"RMS {error:.3g}" in axis.get_legend().get_texts()[1].get_text()
+        assert f"by {sizes[number]:.3g}" in axis.get_title()
+    assert axes[-1].get_xlabel() == "time from the step [s]"
+    with pytest.raises(ValueError, match="no step of input 0"):
+        plot_measured_steps(model, u, y, min_hold=40)
