@@ -108,7 +108,7 @@ def main_job(seeds=MAIN_JOB_SEEDS, generations: int | None = None,
 
 
 def _versions() -> dict:
-    from skgp_ehsi._outputs import versions
+    from skgp_ehsi.experiment._outputs import versions
 
     return versions()
 

@@ -35,16 +35,16 @@ from joblib import Parallel, delayed  # noqa: E402
 from sklearn.base import clone  # noqa: E402
 
 from benchmarks.report import md_table  # noqa: E402
-from skgp_ehsi._candidates import refine_candidate, refinement_problem  # noqa: E402
-from skgp_ehsi._refine import refine_program  # noqa: E402
 from skgp_ehsi.datasets import load_actuator_records  # noqa: E402
 from skgp_ehsi.dynamics import DynamicFeatures  # noqa: E402
-from skgp_ehsi.experiment import (  # noqa: E402
+from skgp_ehsi.experiment._candidates import refine_candidate, refinement_problem  # noqa: E402
+from skgp_ehsi.experiment._refine import refine_program  # noqa: E402
+from skgp_ehsi.experiment._run import (  # noqa: E402
     FEATURE_NAMES,
     FUNCTION_SET,
     ProgramModel,
+    _model_report,
     _one_step_data,
-    _report,
 )
 from skgp_ehsi.gp.evaluate import evaluate, feature_rows  # noqa: E402
 from skgp_ehsi.gp.parse import parse  # noqa: E402
@@ -81,7 +81,7 @@ def _score(term, friction, context):
     program, sse = _structure(X, increment, term, k if friction else None, functions)
     held_out, program = refine_candidate(program, estimation, whole, split, MAX_NFEV)
     program = refine_program(program, whole, MAX_NFEV)
-    report = _report("", "", program.size, ProgramModel(program), records, data, features)
+    report = _model_report("", "", program.size, ProgramModel(program), records, data, features)
     free_run = report.metrics["free_run_rms"]
     return {
         "term": term or "(none)",

@@ -3,6 +3,12 @@
 The public API: :class:`GPRegressor`, the paper's settings :data:`PAPER_SETTINGS`, and the
 factories :func:`make_function` and :func:`make_fitness` for custom primitives and metrics, and
 JSON model files (:func:`save_model`, :func:`load_model`, :func:`to_json`, :func:`from_json`).
+
+The layout: the estimators and their glue at this level (``_regressor``, ``_identifier`` and
+its ``_identifier_*`` helpers, ``_gp_params``, ``_results``, ``persistence``); the engine in
+``gp`` (no scikit-learn); time-series features, free run and linearisation in ``dynamics``;
+the arm simulator and bundled records in ``datasets``; ``export`` and ``plotting``; the
+paper's main job in ``experiment``, driven by ``cli``.
 """
 
 from ._gp_params import PAPER_SETTINGS

@@ -24,10 +24,7 @@ import pandas as pd
 
 from ._extras import install_hint
 from ._gp_params import PAPER_SETTINGS
-from ._output_folder import OutputFolder
-from ._outputs import result_file_names, write_results, write_search_results
 from ._regressor import FitInterruptedWarning, GPRegressor
-from ._user_records import ColumnMap, read_user_records, split_record
 from .dynamics import DynamicFeatures
 from .experiment import (
     MAIN_JOB_SETTINGS,
@@ -37,6 +34,9 @@ from .experiment import (
     run_experiment,
     stability_sentence,
 )
+from .experiment._output_folder import OutputFolder
+from .experiment._outputs import result_file_names, write_results, write_search_results
+from .experiment._user_records import ColumnMap, read_user_records, split_record
 
 __all__ = ["build_parser", "main"]
 

@@ -109,7 +109,7 @@ def test_user_figures_show_no_invented_unit(tmp_path, monkeypatch):
     import matplotlib
 
     matplotlib.use("Agg")
-    from skgp_ehsi import _figures
+    from skgp_ehsi.experiment import _figures
 
     labels = []
     original = _figures.write_figures
@@ -270,7 +270,7 @@ def test_a_constant_output_is_refused_before_the_fit(tmp_path, capsys):
 
 def test_ctrl_c_while_refitting_writes_the_search_and_stops_at_once(tmp_path, monkeypatch,
                                                                     capsys):
-    from skgp_ehsi import experiment
+    from skgp_ehsi.experiment import _run as experiment
 
     def interrupt(*args, **kwargs):
         raise KeyboardInterrupt
@@ -292,7 +292,7 @@ def test_ctrl_c_while_refitting_writes_the_search_and_stops_at_once(tmp_path, mo
                          ids=["ctrl-c", "disk full"])
 def test_a_write_that_fails_leaves_the_old_results_untouched(tmp_path, monkeypatch, capsys,
                                                              problem):
-    from skgp_ehsi import _outputs
+    from skgp_ehsi.experiment import _outputs
 
     out = tmp_path / "out"
     out.mkdir()

@@ -1,22 +1,4 @@
-"""The paper's experiment: identify the actuator on one record, validate on two others.
-
-Bamshad, Jegal & Yang (2015) fit the next position from the current position ``x1``, speed
-``x2`` and command ``x3`` on a training record, then report the RMS error (their Eq. 3) of the
-best solutions on the training record and on two validation records made with different
-commands (their Table I, Figs. 9-11). :func:`run_experiment` does the same for any records,
-beside a linear ARX model fitted on the same features, and scores every model both one step
-ahead and in free run (the model fed its own predictions), because free run is how a control
-engineer uses the equation.
-
-Decisions (also in README):
-
-- The GP fits the increment ``y - x1`` (``target="increment"``); the reported equation is the
-  next position ``x1 + f(x1, x2, x3)``. Fitting ``y`` itself lets the trivial ``y = x1`` take
-  almost all the variance at a 10 ms sampling period.
-- The two reported GP equations are chosen among the best program of every run and the Pareto
-  front of all runs by their free-run RMS error on the *training* record; the validation
-  records are never used to choose, so their errors stay honest estimates.
-"""
+"""run_experiment: the search, the candidates refitted, the models scored on every record."""
 
 from __future__ import annotations
 
@@ -31,6 +13,21 @@ from joblib import Parallel, delayed
 from sklearn.base import clone
 from sklearn.linear_model import LinearRegression
 
+from .._regressor import GPRegressor
+from .._results import EXPRESSION_PRECISION, expression_names
+from ..dynamics import (
+    DynamicFeatures,
+    SimulationDivergedWarning,
+    SimulationResult,
+    fit_percent,
+    make_one_step_data,
+    rms_error,
+    simulate_record,
+)
+from ..gp.evaluate import evaluate, feature_rows
+from ..gp.parse import parse
+from ..gp.primitives import FunctionSet
+from ..gp.program import Program
 from ._candidates import (
     FEATURE_NAMES,
     FUNCTION_SET,
@@ -46,21 +43,6 @@ from ._candidates import (
     with_linear_terms,
 )
 from ._refine import refine_program
-from ._regressor import GPRegressor
-from ._results import EXPRESSION_PRECISION, expression_names
-from .dynamics import (
-    DynamicFeatures,
-    SimulationDivergedWarning,
-    SimulationResult,
-    fit_percent,
-    make_one_step_data,
-    rms_error,
-    simulate_record,
-)
-from .gp.evaluate import evaluate, feature_rows
-from .gp.parse import parse
-from .gp.primitives import FunctionSet
-from .gp.program import Program
 
 __all__ = [
     "FUNCTION_SET",
@@ -163,9 +145,10 @@ class ExperimentResult:
     settings : dict
         The GP estimator's parameters.
     stability : dict
-        How firmly the held-out tail decides GP 1 (:func:`~skgp_ehsi._candidates.
-        choice_stability`): ``pick_origin``, ``near_ties`` (candidates within one standard
-        error of the best held-out error) and ``runs_agreeing`` of ``n_runs`` (runs whose own
+        How firmly the held-out tail decides GP 1
+        (:func:`~skgp_ehsi.experiment._candidates.choice_stability`): ``pick_origin``,
+        ``near_ties`` (candidates within one standard error of the best held-out error) and
+        ``runs_agreeing`` of ``n_runs`` (runs whose own
         best program and the seeds alone give the same GP 1).
     variable_names : tuple of str
         The names of position, speed and command in the equations.
@@ -222,7 +205,7 @@ def _free_run(
     return result, rms_error(measured, result.position), fit_percent(measured, result.position), -1
 
 
-def _report(name, equation, complexity, model, records, data, features) -> ModelReport:
+def _model_report(name, equation, complexity, model, records, data, features) -> ModelReport:
     rows, simulations = {}, {}
     for record_name, record in records.items():
         X, increment = data[record_name]
@@ -283,11 +266,11 @@ def _chosen_reports(scored, order, n_models, refine_max_nfev, whole, X_train, in
         chosen_outputs.append(output)
         equation = _next_position_equation(program, names)
         models.append(
-            _report(f"GP {len(models) + 1}", equation, program.size, model, records, data,
+            _model_report(f"GP {len(models) + 1}", equation, program.size, model, records, data,
                     features)
         )
     arx = LinearRegression().fit(X_train, increment_train)
-    models.append(_report("ARX", _arx_equation(arx, names), 4, arx, records, data, features))
+    models.append(_model_report("ARX", _arx_equation(arx, names), 4, arx, records, data, features))
     return models
 
 
@@ -318,11 +301,12 @@ def run_experiment(
        seeds become candidates; each gets an explicit linear part (``a + b*x1 + c*x2 + d*x3 +
        f``) unless it already has one (and when ``linear_terms``).
     3. Every constant of each candidate is refitted to the free-run (output) error on the
-       first ``1 - holdout`` of the training record (:func:`~skgp_ehsi._refine.refine_program`),
+       first ``1 - holdout`` of the training record
+       (:func:`~skgp_ehsi.experiment._refine.refine_program`),
        then the candidate is simulated over the whole training record and scored on its
        held-out tail, which it was not fitted on. The smallest candidate within one standard
-       error of the best held-out error is GP 1, and so on (:func:`~skgp_ehsi._candidates.
-       select_order`).
+       error of the best held-out error is GP 1, and so on
+       (:func:`~skgp_ehsi.experiment._candidates.select_order`).
     4. The chosen models' constants are refitted on the whole training record.
 
     The validation records are only scored, never used to fit or choose.

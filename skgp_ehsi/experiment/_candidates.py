@@ -13,13 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._regressor import GPRegressor
+from ..dynamics import DynamicFeatures, filter_coefficient
+from ..gp.evaluate import evaluate, feature_rows
+from ..gp.parse import parse
+from ..gp.primitives import BUILTIN_PRIMITIVES, FunctionSet
+from ..gp.program import CONSTANT, Program
 from ._refine import RefinementProblem, refine_program
-from ._regressor import GPRegressor
-from .dynamics import DynamicFeatures, filter_coefficient
-from .gp.evaluate import evaluate, feature_rows
-from .gp.parse import parse
-from .gp.primitives import BUILTIN_PRIMITIVES, FunctionSet
-from .gp.program import CONSTANT, Program
 
 __all__ = [
     "FEATURE_NAMES",

@@ -16,7 +16,7 @@ import pandas as pd
 
 from ._candidates import stability_sentence
 from ._outputs import versions
-from .experiment import ExperimentResult
+from ._run import ExperimentResult
 
 __all__ = ["REPORT_NAME", "write_report"]
 

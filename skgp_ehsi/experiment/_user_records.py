@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .dynamics import LINE_INDEX, derive_speed, infer_sampling_period, validate_record
+from ..dynamics import LINE_INDEX, derive_speed, infer_sampling_period, validate_record
 
 __all__ = ["ColumnMap", "read_user_records", "split_record"]
 

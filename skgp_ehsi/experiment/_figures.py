@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .experiment import ExperimentResult
+from ._run import ExperimentResult
 
 __all__ = ["FIGURE_NAMES", "write_figures"]
 
@@ -26,8 +26,8 @@ def write_figures(result: ExperimentResult, directory: Path, quantity: str = "po
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    from .gp.fitness import BUILTIN_METRICS
-    from .plotting import plot_commands, plot_history, plot_pareto_front, plot_trajectories
+    from ..gp.fitness import BUILTIN_METRICS
+    from ..plotting import plot_commands, plot_history, plot_pareto_front, plot_trajectories
 
     estimator = result.estimator
     names = list(result.records)

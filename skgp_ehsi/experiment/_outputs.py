@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from ._figures import FIGURE_NAMES
-from .experiment import ExperimentResult
+from ._run import ExperimentResult
 
 __all__ = ["SCHEMA_VERSION", "result_file_names", "results_document", "versions",
            "write_results", "write_search_results"]
@@ -29,7 +29,7 @@ def versions() -> dict[str, str]:
     import scipy
     import sklearn
 
-    from . import __version__
+    from .. import __version__
 
     return {
         "skgp_ehsi": __version__,

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from skgp_ehsi._refine import RefinementProblem, compile_program, refine_program
 from skgp_ehsi.dynamics import filter_coefficient
+from skgp_ehsi.experiment._refine import RefinementProblem, compile_program, refine_program
 from skgp_ehsi.gp.evaluate import evaluate
 from skgp_ehsi.gp.parse import parse
 from skgp_ehsi.gp.primitives import FunctionSet

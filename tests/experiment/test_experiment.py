@@ -5,7 +5,7 @@ from sklearn.linear_model import LinearRegression
 from skgp_ehsi import GPRegressor
 from skgp_ehsi.datasets import load_actuator_records
 from skgp_ehsi.dynamics import DynamicFeatures
-from skgp_ehsi.experiment import (
+from skgp_ehsi.experiment._run import (
     FEATURE_NAMES,
     FUNCTION_SET,
     MAIN_JOB_SETTINGS,
@@ -169,7 +169,7 @@ def test_no_candidate_at_all_is_refused(records):
 
 
 def test_models_the_training_data_cannot_tell_apart_are_one_model():
-    from skgp_ehsi.experiment import SAME_MODEL_SHARE, _same_model
+    from skgp_ehsi.experiment._run import SAME_MODEL_SHARE, _same_model
 
     rng = np.random.default_rng(0)
     target = rng.normal(size=500)

@@ -2,8 +2,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from skgp_ehsi._user_records import ColumnMap, read_user_records, split_record
 from skgp_ehsi.dynamics import derive_speed
+from skgp_ehsi.experiment._user_records import ColumnMap, read_user_records, split_record
 
 
 def write_record(path, n=200, dt=0.01, **overrides):

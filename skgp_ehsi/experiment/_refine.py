@@ -24,7 +24,7 @@ import numpy as np
 from scipy.optimize import least_squares
 from threadpoolctl import threadpool_limits  # a dependency of scikit-learn
 
-from .gp.program import CONSTANT, Program
+from ..gp.program import CONSTANT, Program
 
 __all__ = ["RefinementProblem", "compile_program", "refine_program"]
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from skgp_ehsi._candidates import (
+from skgp_ehsi.experiment._candidates import (
     HOLDOUT_BLOCKS,
     HeldOutScore,
     choice_stability,
