@@ -126,3 +126,14 @@ def test_without_its_record_the_build_leaves_the_case_study_out(monkeypatch):
     pattern = settings["sphinx_gallery_conf"]["ignore_pattern"]
     assert re.search(pattern, f"/docs/examples/{CASE_STUDY}.py")
     assert not re.search(pattern, "/docs/examples/plot_free_run_validation.py")
+
+
+def test_the_identifier_page_lists_every_method_of_its_mixin():
+    # autodoc leaves inherited methods out; the class template names the mixin's one by one.
+    from skgp_ehsi._identifier_linear import LinearModelsMixin
+
+    template = (REPO / "docs" / "_templates" / "autosummary" / "class.rst").read_text()
+    listed = set(re.findall(r"\.\. automethod:: (\w+)", template))
+    public = {name for name in vars(LinearModelsMixin)
+              if not name.startswith("_") and callable(getattr(LinearModelsMixin, name))}
+    assert listed == public

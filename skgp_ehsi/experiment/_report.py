@@ -80,8 +80,10 @@ def write_report(result: ExperimentResult, directory: Path, run_info: dict[str, 
     """Write ``report.html`` into ``directory`` from ``result`` and the PNG ``figures``
     already written there; return its path."""
     estimator = result.estimator
-    sections = [f"<h1>skgp_ehsi: identification of {html.escape(result.train_record)} and "
-                "its validation</h1>",
+    validation = [name for name in result.records if name != result.train_record]
+    checked = (f", checked on {html.escape(', '.join(validation))}" if validation else "")
+    sections = [f"<h1>skgp_ehsi: a model identified on {html.escape(result.train_record)}"
+                f"{checked}</h1>",
                 "<h2>Run</h2>" + _table(pd.DataFrame({"": list(run_info),
                                                      "value": [_plain(v) for v in
                                                                run_info.values()]}))]

@@ -69,3 +69,7 @@ def test_the_report_shows_every_equation_and_table(run):
                     "Pareto front", "Settings", "Versions"):
         assert heading in text
     assert document["versions"]["numpy"] in text
+    # The title names the training record and every record the models were checked on.
+    validation = [name for name in document["records"] if name != document["train_record"]]
+    title = f"a model identified on {document['train_record']}"
+    assert title + (f", checked on {', '.join(validation)}" if validation else "") in text
