@@ -39,24 +39,9 @@ from ._candidates import (
     refine_candidate,
     refinement_problem,
     select_order,
-    stability_sentence,
     with_linear_terms,
 )
 from ._refine import refine_program
-
-__all__ = [
-    "FUNCTION_SET",
-    "MAIN_JOB_SETTINGS",
-    "ExperimentInterrupted",
-    "ExperimentResult",
-    "ModelReport",
-    "ProgramModel",
-    "compare_table",
-    "prior_knowledge_seeds",
-    "run_experiment",
-    "stability_sentence",
-]
-
 
 
 class ExperimentInterrupted(KeyboardInterrupt):
