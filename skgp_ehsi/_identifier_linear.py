@@ -121,10 +121,10 @@ class LinearModelsMixin:
 
         Every step of input ``input`` (:func:`skgp_ehsi.dynamics.steps.find_steps`: a jump of
         at least ``min_size`` of the input's range, held ``min_hold`` samples before and
-        after) gets a free run of its own: from the measured outputs just before it (as many
-        samples as the step was held before, at least ``max_lag_ + 1``) to the end of its
-        hold, fed the measured inputs. Steps too close to the record's start for that
-        initial state are left out.
+        after) gets a free run of its own, fed the measured inputs, from ``min_hold``
+        samples before the step (at least ``max_lag_ + 1``, the measured outputs there its
+        initial state) to the end of its hold. Steps too close to the record's start for
+        that initial state are left out.
 
         Parameters
         ----------
