@@ -94,16 +94,17 @@ class Linearization:
         ``-Re(s) / |s|``; a pole at 0 (a pure delay) has no continuous equivalent (NaN)."""
         import pandas as pd
 
-        rows = []
-        for pole in self.poles:
-            with np.errstate(divide="ignore", invalid="ignore"):
-                s = np.log(complex(pole)) / self.dt if pole != 0 else complex(np.nan, np.nan)
-                rows.append({
-                    "pole": pole, "magnitude": abs(pole), "s": s,
-                    "time_constant": -1.0 / s.real if s.real != 0 else np.inf,
-                    "natural_frequency": abs(s), "damping": -s.real / abs(s),
-                })
-        return pd.DataFrame(rows)
+        # Whole columns of one dtype each: pandas 2.0 cannot infer a column from rows that
+        # mix real and complex values.
+        poles = np.asarray(self.poles, dtype=complex)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.where(poles != 0, np.log(np.where(poles != 0, poles, 1.0)) / self.dt,
+                         complex(np.nan, np.nan))
+            time_constant = np.where(s.real != 0, -1.0 / s.real, np.inf)
+            damping = -s.real / np.abs(s)
+        return pd.DataFrame({"pole": self.poles, "magnitude": np.abs(poles), "s": s,
+                             "time_constant": time_constant, "natural_frequency": np.abs(s),
+                             "damping": damping})
 
     def frequency_response(self, frequencies: np.ndarray, input: int = 0) -> np.ndarray:
         """Complex gain from input ``input`` to the output at ``frequencies`` [rad/s] (below
