@@ -41,7 +41,8 @@ def test_the_state_update_steps_as_the_free_run(speed, first_order_plant, nonlin
 
 
 def test_python_control_runs_the_whole_equation_as_the_free_run(first_order_plant):
-    control = pytest.importorskip("control")
+    control = pytest.importorskip(
+        "control", reason="python-control is the optional extra 'control' (in the test extra)")
     u, y = first_order_plant(3, 20, gain=2.0)
     model = GPSystemIdentifier(output_lags=1, input_lags=0, **dict(
         LINEAR, function_set=("add", "sub", "mul", "tanh"))).fit(u, y)

@@ -95,7 +95,8 @@ def test_the_state_space_steps_as_the_models_free_run_on_small_inputs(
 
 
 def test_python_control_gets_the_same_system_with_names():
-    control = pytest.importorskip("control")
+    control = pytest.importorskip(
+        "control", reason="python-control is the optional extra 'control' (in the test extra)")
     u, y = _second_order()
     linear = GPSystemIdentifier(output_lags=1, input_lags=1, **LINEAR).fit(u, y).linearize(0.0)
     system = linear.to_control()
