@@ -75,7 +75,7 @@ def loop_on_linear(gains):
     controller, state = PID(gains), np.zeros(linear.A.shape[0])
     angles, commands = [], []
     for target in reference:
-        angle = operating_angle + float(linear.C @ state)
+        angle = operating_angle + float(linear.C[0] @ state)
         command = controller(target - angle)
         state = linear.A @ state + linear.B[:, 0] * (command - hold)
         angles.append(angle)
