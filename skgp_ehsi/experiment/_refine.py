@@ -10,10 +10,15 @@ re-derived from the simulated position by the training filter.
 
 The simulation error is measured by multiple shooting: the record is cut into segments of
 ``horizon`` samples, each started from the measured state; a horizon as long as the record is
-the full free run. Every segment and every finite-difference perturbation of the constants
-advance together, one vectorised evaluation per time step. A trajectory that leaves a band
-around the measured range is held at the band edge, which keeps residuals finite (large) for
-the optimiser instead of NaN.
+the full free run. A trajectory that leaves a band around the measured range is held at the
+band edge, which keeps residuals finite (large) for the optimiser instead of NaN.
+
+Two engines step the model, as in the GP engine: where numba is installed and the program has
+built-in primitives only, the stepping loop of :func:`skgp_ehsi.gp.simulation.simulate` in
+one compiled call per parameter vector; otherwise a numpy loop in which every segment and
+every finite-difference perturbation of the constants advance together, one vectorised
+evaluation per time step. They agree to rounding (the compiled ``tanh`` and the speed filter's
+operation order differ in the last bits), so a refit may end a few ulps apart between them.
 """
 
 from __future__ import annotations
@@ -24,7 +29,10 @@ import numpy as np
 from scipy.optimize import least_squares
 from threadpoolctl import threadpool_limits  # a dependency of scikit-learn
 
+from ..dynamics.derivative import speed_step
+from ..gp import compiled
 from ..gp.program import CONSTANT, Program
+from ..gp.simulation import SimulationData, SimulationLayout, simulate
 
 __all__ = ["RefinementProblem", "compile_program", "refine_program"]
 
@@ -82,9 +90,18 @@ class RefinementProblem:
     horizon : int
         Samples per shooting segment; ``n_samples - 1`` or more is one free run of the whole
         record from its first measured state.
+    engine : {"auto", "numpy", "compiled"}, default="auto"
+        What steps the model: "auto" is the compiled loop where numba is installed and the
+        program's primitives are built-in ones, numpy otherwise.
     """
 
-    def __init__(self, position, speed, command, sampling_period, alpha, horizon):
+    def __init__(self, position, speed, command, sampling_period, alpha, horizon,
+                 engine="auto"):
+        if engine not in ("auto", "numpy", "compiled"):
+            raise ValueError(f"engine must be 'auto', 'numpy' or 'compiled', got {engine!r}.")
+        if engine == "compiled" and not compiled.is_available():
+            raise ImportError("engine='compiled' needs numba (the optional 'fast' extra).")
+        self.engine = engine
         position, speed, command = (np.asarray(a, dtype=float) for a in (position, speed, command))
         n = position.size
         self.horizon = int(min(horizon, n - 1))
@@ -97,10 +114,40 @@ class RefinementProblem:
         self.measured = position[steps]  # (n_segments, horizon)
         self.commands = command[steps - 1]
 
+    def _uses_compiled(self, program: Program) -> bool:
+        if self.engine == "numpy":
+            return False
+        usable = compiled.is_available() and compiled.compilable(program.function_set)
+        if self.engine == "compiled" and not usable:
+            raise ValueError("The compiled engine evaluates built-in primitives only; "
+                             "this function set has a custom one.")
+        return usable
+
+    def _segments(self) -> SimulationData:
+        """The segments as :func:`~skgp_ehsi.gp.simulation.simulate` reads them: position,
+        its filtered speed and the command (the features x1, x2, x3)."""
+        n_segments = self.starts.size
+        layout = SimulationLayout(n_inputs=1, n_derivatives=1,
+                                  sampling_period=self.sampling_period, alpha=self.alpha,
+                                  derivative_step=speed_step)
+        return SimulationData(
+            layout, np.ascontiguousarray(self.commands.T[:, None, :]),
+            self.position[self.starts], np.empty((0, n_segments)),
+            self.speed[self.starts][None, :], self.measured.T,
+            np.ones((self.horizon, n_segments), dtype=bool), *self.band,
+            np.zeros(n_segments, dtype=int), self.starts,
+        )
+
     def simulate(self, program: Program, thetas: np.ndarray) -> np.ndarray:
         """Positions of every segment for every parameter vector: (n_thetas, n_segments, h)."""
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         n_thetas, n_segments = thetas.shape[0], self.starts.size
+        if self._uses_compiled(program):
+            segments = self._segments()
+            runs = [simulate(program.with_constants(theta), 0.0, 1.0, segments,
+                             stop_on_divergence=False, hold_at_band=True, engine="compiled")[0]
+                    for theta in thetas]
+            return np.stack([run.T for run in runs])
         width = n_thetas * n_segments
         f = compile_program(program)
         # Column order: theta-major, then segment.

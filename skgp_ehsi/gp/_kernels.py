@@ -145,7 +145,7 @@ def evaluate_block(ops, constants, starts, rows, out, stack):  # pragma: no cove
 @njit(cache=True, nogil=True, error_model="numpy")
 def simulate_segments(ops, constants, size, intercept, slope, exogenous, y0, y_lags,
                       derivatives0, active, lower, upper, input_slots, lag_slot,
-                      n_features, increment, dt, alpha, stop, outputs, diverged_at,
+                      n_features, increment, dt, alpha, stop, hold, outputs, diverged_at,
                       stack):  # pragma: no cover - compiled
     """The stepping loop of :func:`skgp_ehsi.gp.simulation.simulate`, step for step;
     returns False when ``stop`` and a segment diverged."""
@@ -175,7 +175,10 @@ def simulate_segments(ops, constants, size, intercept, slope, exogenous, y0, y_l
         for s in range(n_segments):
             on = active[j, s] and alive[s]
             value = following[s]
-            if on and not (value >= lower and value <= upper):  # NaN is out too
+            if on and hold and not (value >= lower and value <= upper):
+                # np.fmin(np.fmax(value, lower), upper): NaN goes to the lower edge.
+                following[s] = upper if value > upper else lower
+            elif on and not (value >= lower and value <= upper):  # NaN is out too
                 if stop:
                     return False
                 diverged_at[s] = j

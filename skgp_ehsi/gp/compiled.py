@@ -145,7 +145,8 @@ class CompiledEvaluator:
 
 
 def simulate_segments(program: Program, intercept: float, slope: float, data: Any,
-                      stop_on_divergence: bool) -> tuple[np.ndarray, np.ndarray] | None:
+                      stop_on_divergence: bool, hold_at_band: bool = False,
+                      ) -> tuple[np.ndarray, np.ndarray] | None:
     """:func:`skgp_ehsi.gp.simulation.simulate` in one compiled call (its layout's derivative
     filter must be :func:`~skgp_ehsi.dynamics.derivative.speed_step`'s recursion,
     ``alpha * v + (1 - alpha) * ((new - old) / dt)``)."""
@@ -161,5 +162,6 @@ def simulate_segments(program: Program, intercept: float, slope: float, data: An
         data.y0, data.y_lags, data.derivatives0, data.active, data.lower, data.upper,
         np.asarray(layout._input_slots, dtype=np.int64), int(layout._lag_slot),
         int(layout.n_features), bool(layout.increment), float(layout.sampling_period),
-        float(layout.alpha), bool(stop_on_divergence), outputs, diverged_at, stack)
+        float(layout.alpha), bool(stop_on_divergence), bool(hold_at_band), outputs, diverged_at,
+        stack)
     return (outputs, diverged_at) if finished else None

@@ -267,6 +267,7 @@ def simulate(
     data: SimulationData,
     *,
     stop_on_divergence: bool = True,
+    hold_at_band: bool = False,
     engine: str = "numpy",
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """Run all segments of ``data`` on the scaled program ``intercept + slope * program``.
@@ -274,7 +275,10 @@ def simulate(
     Returns ``(outputs, diverged_at)``: ``outputs`` (horizon, S) is the simulated ``y`` after
     each step (NaN from a segment's divergence on), ``diverged_at`` (S,) the step at which each
     segment left the band or turned non-finite (-1 if never). With ``stop_on_divergence`` the
-    first divergence returns None at once, which is all a fitness needs. ``engine="compiled"``
+    first divergence returns None at once, which is all a fitness needs. With
+    ``hold_at_band`` an output outside the band is held at its nearest edge (NaN at the lower
+    one) and the segment goes on, so nothing diverges: an output-error optimiser gets a large
+    but finite residual that says "worse" where NaN would stop it. ``engine="compiled"``
     runs this whole loop in one call of :func:`~skgp_ehsi.gp.compiled.simulate_segments`
     where the program's primitives and the layout's derivative filter allow; otherwise, and
     with the numpy engine, it runs here.
@@ -283,7 +287,8 @@ def simulate(
     if engine == "compiled" and _compiled_simulation_applies(program, layout):
         from .compiled import simulate_segments
 
-        return simulate_segments(program, intercept, slope, data, stop_on_divergence)
+        return simulate_segments(program, intercept, slope, data, stop_on_divergence,
+                                 hold_at_band)
     n_derivatives, P, S = layout.n_derivatives, layout.output_lags, data.n_segments
     step_filter = layout.derivative_step
     rows = np.empty((layout.n_features, S))
@@ -304,6 +309,10 @@ def simulate(
                 change = intercept + slope * change
             following = y + change if layout.increment else change
             active = data.active[j] & alive
+            if hold_at_band:
+                # fmax before fmin: NaN goes to the lower edge, as the compiled loop does.
+                held = np.fmin(np.fmax(following, data.lower), data.upper)
+                following = np.where(active, held, following)
             # "not inside" rather than "outside", so NaN counts as diverged too.
             bad = active & ~((following >= data.lower) & (following <= data.upper))
             if bad.any():

@@ -12,6 +12,8 @@ FUNCTIONS = FunctionSet.from_names(("add", "sub", "mul", "tanh"))
 DT = 0.01
 ALPHA = filter_coefficient(DT, 0.02)
 TRUE = "-0.0002 + -0.0001 * x1 + 0.005 * x2 + 0.0006 * x3 + -0.00005 * tanh(200 * x2)"
+# The compiled engine is in the test extra, so both engines run in CI.
+ENGINES = pytest.mark.parametrize("engine", ["numpy", "compiled"])
 
 
 def simulate_plant(text, command):
@@ -40,17 +42,19 @@ def test_compiled_program_matches_the_engine():
     assert np.allclose(compile_program(program)(rows, constants), evaluate(program, rows))
 
 
-def test_free_run_horizon_reproduces_the_plant(record):
+@ENGINES
+def test_free_run_horizon_reproduces_the_plant(record, engine):
     position, speed, command = record
-    problem = RefinementProblem(position, speed, command, DT, ALPHA, position.size)
+    problem = RefinementProblem(position, speed, command, DT, ALPHA, position.size, engine)
     assert problem.starts.tolist() == [0]
     program = parse(TRUE, NAMES, FUNCTIONS)
     assert problem.rms(program) < 1e-12
 
 
-def test_refinement_recovers_perturbed_constants(record):
+@ENGINES
+def test_refinement_recovers_perturbed_constants(record, engine):
     position, speed, command = record
-    problem = RefinementProblem(position, speed, command, DT, ALPHA, position.size)
+    problem = RefinementProblem(position, speed, command, DT, ALPHA, position.size, engine)
     wrong = parse(TRUE.replace("0.005 * x2", "0.004 * x2").replace("0.0006", "0.0005"),
                   NAMES, FUNCTIONS)
     before = problem.rms(wrong)
@@ -59,9 +63,10 @@ def test_refinement_recovers_perturbed_constants(record):
     assert fitted.size == wrong.size
 
 
-def test_diverging_constants_stay_finite_and_are_held_at_the_band(record):
+@ENGINES
+def test_diverging_constants_stay_finite_and_are_held_at_the_band(record, engine):
     position, speed, command = record
-    problem = RefinementProblem(position, speed, command, DT, ALPHA, 100)
+    problem = RefinementProblem(position, speed, command, DT, ALPHA, 100, engine)
     program = parse("0.5 * x1 + 0.001 * x3", NAMES, FUNCTIONS)
     simulated = problem.simulate(program, np.array([[0.5, 0.001], [5.0, 0.001]]))
     assert simulated.shape == (2, problem.starts.size, 100)
@@ -69,8 +74,32 @@ def test_diverging_constants_stay_finite_and_are_held_at_the_band(record):
     assert simulated.max() <= problem.band[1] and simulated.min() >= problem.band[0]
 
 
-def test_program_without_constants_is_returned_unchanged(record):
+@ENGINES
+def test_program_without_constants_is_returned_unchanged(record, engine):
     position, speed, command = record
-    problem = RefinementProblem(position, speed, command, DT, ALPHA, 50)
+    problem = RefinementProblem(position, speed, command, DT, ALPHA, 50, engine)
     program = parse("x2 * x3", NAMES, FUNCTIONS)
     assert refine_program(program, problem) is program
+
+
+@pytest.mark.parametrize("horizon", [599, 100, 37])
+def test_both_engines_simulate_the_same_trajectories(record, horizon):
+    position, speed, command = record
+    program = parse(TRUE, NAMES, FUNCTIONS)
+    theta = program.constants[program.codes == -1]
+    # The true constants, a perturbation, and constants far enough off to leave the band.
+    thetas = np.array([theta, 1.3 * theta, 50 * theta])
+    numpy_run, compiled_run = (
+        RefinementProblem(position, speed, command, DT, ALPHA, horizon, engine).simulate(
+            program, thetas)
+        for engine in ("numpy", "compiled")
+    )
+    assert compiled_run.shape == numpy_run.shape == (3, 599 // horizon, horizon)
+    scale = np.max(np.abs(numpy_run))
+    assert np.max(np.abs(compiled_run - numpy_run)) <= 1e-12 * scale
+
+
+def test_an_unknown_engine_is_named(record):
+    position, speed, command = record
+    with pytest.raises(ValueError, match="engine must be"):
+        RefinementProblem(position, speed, command, DT, ALPHA, 50, "fast")

@@ -246,10 +246,11 @@ def test_the_compiled_simulation_steps_as_the_numpy_one(output_lags, input_lags,
     for _ in range(60):
         program = random_tree(rng, int(rng.integers(2, 5)), "grow", functions,
                               TerminalSpec(layout.n_features, (-1.0, 1.0)))
-        for stop in (True, False):
+        for stop, hold in ((True, False), (False, False), (False, True)):
             scale = (0.01, 0.3) if increment else (0.0, 1.0)
-            reference = simulate(program, *scale, data, stop_on_divergence=stop)
-            value = simulate(program, *scale, data, stop_on_divergence=stop, engine="compiled")
+            modes = {"stop_on_divergence": stop, "hold_at_band": hold}
+            reference = simulate(program, *scale, data, **modes)
+            value = simulate(program, *scale, data, **modes, engine="compiled")
             if reference is None:
                 assert value is None
                 diverged += 1

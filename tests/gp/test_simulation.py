@@ -135,6 +135,18 @@ def test_diverging_candidates_get_the_worst_loss():
         assert hit.any() and np.isnan(outputs[-1, hit]).all()
 
 
+@pytest.mark.parametrize("text", ["x0 * 3", "x0 * 1e308 * 1e308", "x0 / (x0 - x0)", "-x0 * 3"])
+def test_held_trajectories_stay_at_the_band_and_never_diverge(text):
+    p, _, u = plant(200, 7)
+    data = make_simulation_data([trajectory(p, u)], layout(), 50)
+    outputs, diverged_at = simulate(parse(text, names(3)), 0.0, 1.0, data,
+                                    stop_on_divergence=False, hold_at_band=True)
+    assert np.all(diverged_at == -1) and np.all(np.isfinite(outputs))
+    assert outputs.min() >= data.lower and outputs.max() <= data.upper
+    # Each of these leaves the band within the horizon, and is then held at one of its edges.
+    assert np.isin(outputs[-1], [data.lower, data.upper]).any()
+
+
 def test_scorer_has_the_one_step_scorer_interface():
     p, _, u = plant(300, 8)
     trajectories = [trajectory(p, u)]
