@@ -614,6 +614,19 @@ engine, random_state, verbose
             return -np.inf
         return float(r2_score(measured, predicted))
 
+    # -- the model file's hooks (skgp_ehsi.persistence) ---------------------------------------
+    def _model_file_state(self) -> dict:
+        """The fitted state a model file keeps beyond the public attributes: the free run's
+        divergence band and how the training data was given (records or arrays, 1-d y)."""
+        return {"band": [float(v) for v in self._band], "record_mode": bool(self._record_mode),
+                "one_dimensional": bool(self._one_dimensional)}
+
+    def _restore_model_file_state(self, state: dict) -> None:
+        """Set what :meth:`_model_file_state` returned (checked by the model file's reader)."""
+        self._band = (float(state["band"][0]), float(state["band"][1]))
+        self._record_mode = bool(state["record_mode"])
+        self._one_dimensional = bool(state["one_dimensional"])
+
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()
         tags.input_tags.allow_nan = False

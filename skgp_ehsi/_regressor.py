@@ -406,6 +406,20 @@ class GPRegressor(RegressorMixin, BaseEstimator):
             )
         return y_pred
 
+    # -- the model file's hooks (skgp_ehsi.persistence) ---------------------------------------
+    def _model_file_state(self) -> dict:
+        """The fitted state a model file keeps beyond the public attributes: the names the
+        expression uses, and the program before its linear scaling with that scaling."""
+        raw, intercept, slope = getattr(self, "_linear_scaling", (self.program_, 0.0, 1.0))
+        return {"expression_names": list(self._expression_names), "unscaled_program": raw,
+                "intercept": float(intercept), "slope": float(slope)}
+
+    def _restore_model_file_state(self, state: dict) -> None:
+        """Set what :meth:`_model_file_state` returned (checked by the model file's reader)."""
+        self._expression_names = list(state["expression_names"])
+        self._linear_scaling = (state["unscaled_program"], float(state["intercept"]),
+                                float(state["slope"]))
+
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()
         tags.input_tags.allow_nan = False

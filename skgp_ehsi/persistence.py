@@ -111,8 +111,8 @@ def _settings(estimator: GPRegressor | GPSystemIdentifier) -> dict:
 
 def _model(estimator: GPRegressor) -> dict:
     program: Program = estimator.program_
-    names = list(estimator._expression_names)
-    raw, intercept, slope = getattr(estimator, "_linear_scaling", (program, 0.0, 1.0))
+    state = estimator._model_file_state()
+    names, raw = state["expression_names"], state["unscaled_program"]
     feature_names = getattr(estimator, "feature_names_in_", None)
     return {
         "expression": program.to_infix(names),  # full precision: parses back exactly
@@ -120,8 +120,8 @@ def _model(estimator: GPRegressor) -> dict:
         "function_set": _builtin_names(program.function_set.primitives, "The program"),
         "unscaled_expression": raw.to_infix(names),
         "unscaled_function_set": _builtin_names(raw.function_set.primitives, "The program"),
-        "intercept": float(intercept),
-        "slope": float(slope),
+        "intercept": state["intercept"],
+        "slope": state["slope"],
         "expression_names": names,
         "feature_names_in": None if feature_names is None else [str(n) for n in feature_names],
         "n_features_in": int(estimator.n_features_in_),
@@ -133,7 +133,7 @@ def _model(estimator: GPRegressor) -> dict:
 
 def _identifier_model(estimator: GPSystemIdentifier) -> dict:
     feature_names = getattr(estimator, "feature_names_in_", None)
-    return {
+    return estimator._model_file_state() | {
         # Full precision: each expression parses back to the very program.
         "expressions": [
             program.to_infix(names)
@@ -148,9 +148,6 @@ def _identifier_model(estimator: GPSystemIdentifier) -> dict:
         "max_lag": int(estimator.max_lag_),
         "lags": [int(estimator.output_lags_), int(estimator.input_lags_)],
         "sampling_period": float(estimator.sampling_period_),
-        "band": [float(v) for v in estimator._band],
-        "record_mode": bool(estimator._record_mode),
-        "one_dimensional": bool(estimator._one_dimensional),
         "feature_names_in": None if feature_names is None else [str(n) for n in feature_names],
         "n_features_in": int(estimator.n_features_in_),
         "best_error": float(estimator.best_error_),
@@ -325,8 +322,8 @@ def _from_payload(payload: dict) -> GPRegressor | GPSystemIdentifier:
     estimator.program_ = program
     estimator.expression_ = program.to_infix(names, EXPRESSION_PRECISION)
     _set_run_attributes(estimator, model, n_features, feature_names)
-    estimator._expression_names = names
-    estimator._linear_scaling = (raw, intercept, slope)
+    estimator._restore_model_file_state({"expression_names": names, "unscaled_program": raw,
+                                         "intercept": intercept, "slope": slope})
     return estimator
 
 
@@ -380,14 +377,15 @@ def _load_identifier(estimator: GPSystemIdentifier, model: dict, settings: dict,
     estimator.candidates_ = [None] * n_outputs
     estimator.max_lag_ = max_lag
     estimator.sampling_period_ = sampling_period
-    estimator._band = (band[0], band[1])
-    estimator._record_mode = require(model, "record_mode", bool, "model ")
-    estimator._one_dimensional = require(model, "one_dimensional", bool, "model ")
-    if estimator._one_dimensional and n_outputs != 1:
+    record_mode = require(model, "record_mode", bool, "model ")
+    one_dimensional = require(model, "one_dimensional", bool, "model ")
+    if one_dimensional and n_outputs != 1:
         raise ModelFileError("The model file says one-dimensional output with "
                              f"{n_outputs} outputs.")
+    estimator._restore_model_file_state({"band": band, "record_mode": record_mode,
+                                         "one_dimensional": one_dimensional})
     _set_run_attributes(estimator, model, n_features, feature_names)
-    if estimator._record_mode:
+    if record_mode:
         try:  # what fit refuses: an output or speed column among the inputs (a leak)
             record_columns(estimator)
         except ValueError as exc:
