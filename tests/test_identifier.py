@@ -209,18 +209,19 @@ def _free_run_rms(model, record):
 ACTUATOR = dict(speed="derived", speed_time_constant=0.02, function_set=("add", "sub", "mul",
                 "tanh"), init_depth=(2, 4), population_size=150, generations=25, horizon=10,
                 switch_generation=5, output_lags=0, input_lags=0, max_terms=1,
-                refine_by_free_run=False, engine="numpy")
+                refine_by_free_run=False, engine="compiled")
 SEEDS = range(10)
 
 
 def test_simulation_error_simulates_the_training_record_better_than_one_step():
-    # Measured on seeds 0-9 (numpy 2.4.6, x86_64): the free-run RMS on the training record
-    # was 13.9-28.3 mrad (median 19.2) with the simulation-error fitness and 17.1-42.2 (median
-    # 28.3) one step ahead; the simulation-error GP was better for 8 of the 10 seeds, so the
-    # claim is the medians' ratio (0.68 there), not a per-seed win. On the validation records
-    # the two fitnesses were alike at this small budget (medians 16.0 against 15.0 and 29.0
-    # against 31.9 mrad, one one-step divergence); benchmarks/freerun.py measures them at a
-    # larger one.
+    # Measured on seeds 0-9 with the compiled engine (numpy 2.3.5, numba 0.68.1, x86_64): the
+    # free-run RMS on the training record was 13.7-28.3 mrad (median 19.0) with the
+    # simulation-error fitness and 15.0-38.1 (median 28.2) one step ahead; the simulation-error
+    # GP was better for 10 of the 10 seeds (8 of 10 with the numpy engine on numpy 2.4.6), so
+    # the claim is the medians' ratio (0.68), not a per-seed win. On the validation records the
+    # two fitnesses were alike at this small budget (medians 16.2 against 19.5 and 34.5
+    # against 33.8 mrad, two one-step divergences); benchmarks/freerun.py measures them at a
+    # larger one. The compiled engine because it is the identifier's default.
     train = load_actuator_records()["train"]
     medians = {}
     for fitness in ("one_step", "multiple_shooting"):

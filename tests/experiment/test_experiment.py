@@ -51,9 +51,10 @@ def free_run_rms(result, model):
 
 
 def test_gp1_beats_arx_in_free_run_on_every_record(shortened_main_jobs):
-    # Over seeds 0-9 (numpy 2.4.6) GP 1's free-run RMS over ARX's had the medians 0.14
-    # (training), 0.45 and 0.32 (validation); one seed in ten lost to ARX on a validation
-    # record (ratio 1.64), so the claim is the median over seeds 0-4, per record.
+    # Over seeds 0-9 (numpy 2.3.5; the refit on the compiled loop, numba 0.68.1) GP 1's
+    # free-run RMS over ARX's had the medians 0.14 (training), 0.45 and 0.38 (validation), the
+    # largest ratios 0.19, 1.64 and 1.14; seed 5 lost to ARX on both validation records, so
+    # the claim is the median over seeds 0-4 (0.14, 0.45, 0.32 there), per record.
     ratios = np.array([free_run_rms(result, "GP 1") / free_run_rms(result, "ARX")
                        for result in shortened_main_jobs])
     assert np.all(np.median(ratios, axis=0) < 0.7), ratios
