@@ -31,7 +31,7 @@ from ._identifier_data import (
     trajectory,
 )
 from ._identifier_linear import PREDICT_BOUND_FACTOR, LinearModelsMixin
-from ._identifier_selection import choose_model, split_tails
+from ._identifier_selection import SELECTION_RULES, choose_model, split_tails
 from ._orders import choose_orders
 from ._progress import progress_reporter
 from ._results import (
@@ -116,6 +116,13 @@ class GPSystemIdentifier(LinearModelsMixin, RegressorMixin, BaseEstimator):
         Hold out this last share of every record: evolution and refinement see only the
         rest, the candidates are ranked by their free-run error on the held-out tails, and
         the winner is refined once more on the whole records (with ``refine_by_free_run``).
+    selection_rule : {"lowest_error", "one_standard_error"}, default="lowest_error"
+        How the ranked candidates (with ``refine_by_free_run`` or ``validation_fraction``)
+        are compared: the lowest free-run error, or the smallest candidate whose free-run
+        RMS is within one standard error of the best (the standard error from five
+        contiguous blocks of the ranking samples; see :mod:`skgp_ehsi.gp.holdout`). Stable
+        candidates come first either way. The default was not changed by a measurement: the
+        rule is there to try, ``benchmarks/measured.py`` has not compared the two yet.
     inputs : list of str or None, default=None
         Input columns (commands, measured disturbances) of DataFrame records; None means
         ``["command"]``. With ``fit(X, y)`` every column of ``X`` is an input.
@@ -171,7 +178,8 @@ engine, random_state, verbose
     candidates_ : list of (pandas.DataFrame or None)
         Per output, with ``refine_by_free_run`` or ``validation_fraction``: the candidates
         ranked (front index, size, fitness loss, free-run SSE before and after refinement,
-        held-out SSE, which one was chosen); otherwise None.
+        held-out SSE, the free-run RMS they were ranked by and one standard error above it,
+        stability, which one was chosen); otherwise None.
     output_lags_, input_lags_ : int
         The lags used: the settings, or those chosen for ``"auto"``.
     orders_ : pandas.DataFrame or None
@@ -236,6 +244,7 @@ engine, random_state, verbose
         "one_step_weight": [Interval(Real, 0, 1, closed="left")],
         "refine_by_free_run": ["boolean"],
         "validation_fraction": [Interval(Real, 0, 1, closed="neither"), None],
+        "selection_rule": [StrOptions(set(SELECTION_RULES))],
         "inputs": [list, tuple, None],
         "outputs": [str, list, tuple, None],
         "speed_columns": [str, list, tuple, None],
@@ -259,6 +268,7 @@ engine, random_state, verbose
         one_step_weight=0.0,
         refine_by_free_run=True,
         validation_fraction=None,
+        selection_rule="lowest_error",
         inputs=None,
         outputs=None,
         speed_columns=None,
@@ -311,6 +321,7 @@ engine, random_state, verbose
         self.one_step_weight = one_step_weight
         self.refine_by_free_run = refine_by_free_run
         self.validation_fraction = validation_fraction
+        self.selection_rule = selection_rule
         self.inputs = inputs
         self.outputs = outputs
         self.speed_columns = speed_columns
@@ -510,6 +521,7 @@ engine, random_state, verbose
                 front, trajectories, held_out, layout, max_terms=config.max_terms,
                 refine=self.refine_by_free_run, divergence_margin=self.divergence_margin,
                 engine=config.engine, random_state=np.random.default_rng(seed),
+                selection_rule=self.selection_rule,
             )
             program, candidates = choice.program, pd.DataFrame(choice.rows)
         else:

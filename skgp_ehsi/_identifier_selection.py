@@ -6,7 +6,10 @@ pruned by :func:`~skgp_ehsi.gp.terms.prune_terms`), refined by their free-run er
 estimation records (:func:`~skgp_ehsi.gp.output_error.refine_by_simulation`), and ranked by
 free-run error: on the held-out tail of every record when ``validation_fraction`` is set
 (the evolution and the refinement never see it; the winner is then refined once more on the
-whole records), otherwise on the records themselves. A candidate must also stay inside the
+whole records), otherwise on the records themselves. The rule is the lowest error, or the
+one-standard-error rule (:func:`~skgp_ehsi.gp.holdout.select_order`: the smallest candidate
+whose error is within one standard error of the best, the standard error from contiguous
+blocks of the ranking samples). A candidate must also stay inside the
 divergence band in free run on a longer input made of the estimation inputs' blocks in
 shuffled order (three times each record's length): one that leaves it is ranked after every
 candidate that does not.
@@ -20,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._results import scaled_program
+from .gp.holdout import HeldOutScore, held_out_score, select_order
 from .gp.output_error import refine_by_simulation, simulation_sse
 from .gp.parallel import basis_evaluator
 from .gp.program import Program
@@ -34,7 +38,10 @@ from .gp.simulation import (
 )
 from .gp.terms import prune_terms
 
-__all__ = ["Choice", "choose_model", "split_tails"]
+__all__ = ["SELECTION_RULES", "Choice", "choose_model", "split_tails"]
+
+#: How the ranked candidates are compared (``GPSystemIdentifier(selection_rule=...)``).
+SELECTION_RULES = ("lowest_error", "one_standard_error")
 
 #: How many of the front's lowest-loss programs are refined and ranked.
 N_CANDIDATES = 5
@@ -79,8 +86,12 @@ def choose_model(
     divergence_margin: float,
     engine: str,
     random_state: np.random.Generator,
+    selection_rule: str = "lowest_error",
 ) -> Choice:
-    """The candidate with the lowest free-run error (see the module docstring)."""
+    """The candidate chosen by ``selection_rule`` (see the module docstring)."""
+    if selection_rule not in SELECTION_RULES:
+        raise ValueError(f"selection_rule must be one of {SELECTION_RULES}, "
+                         f"got {selection_rule!r}.")
     everything = list(fitted) + list(held_out or ())
     band = output_band(everything, divergence_margin)
     stress = _stress_runs(everything, layout, band, random_state)
@@ -89,7 +100,7 @@ def choose_model(
     one_step = one_step_data(fitted, layout)
     bases = basis_evaluator(one_step.rows, engine)
     order = np.argsort([entry[1] for entry in front], kind="stable")[:N_CANDIDATES]
-    rows, programs = [], []
+    rows, programs, scores = [], [], []
     for index in order.tolist():
         raw, loss, intercept, slope = front[index]
         if max_terms > 1:
@@ -107,16 +118,24 @@ def choose_model(
             after = before
         held = simulation_sse(program, test_runs, engine) if test_runs else np.nan
         stable = simulate(program, 0.0, 1.0, stress, engine=engine) is not None
+        score = _free_run_score(program, test_runs or fit_runs, engine)
         rows.append({"front_index": index, "size": program.size, "fitness_loss": loss,
                      "free_run_sse": before, "refined_sse": after, "held_out_sse": held,
+                     "ranked_rms": score.rms, "ranked_rms_limit": score.rms_limit,
                      "stable": stable})
         programs.append(program)
-    key = "held_out_sse" if test_runs else "refined_sse"
-    ranks = np.array([row[key] for row in rows], dtype=float)
-    ranks = np.where(np.isnan(ranks), np.inf, ranks)
+        scores.append(score)
     stable = np.array([row["stable"] for row in rows])
-    # Lexicographic: stable before unstable, then the error.
-    best = int(np.lexsort((ranks, ~stable))[0])
+    if selection_rule == "one_standard_error":
+        # Among the stable candidates if there are any: stability is never traded for size.
+        pool = np.flatnonzero(stable).tolist() or list(range(len(rows)))
+        best = pool[select_order([(scores[i], rows[i]["size"]) for i in pool])[0]]
+    else:
+        key = "held_out_sse" if test_runs else "refined_sse"
+        ranks = np.array([row[key] for row in rows], dtype=float)
+        ranks = np.where(np.isnan(ranks), np.inf, ranks)
+        # Lexicographic: stable before unstable, then the error.
+        best = int(np.lexsort((ranks, ~stable))[0])
     chosen = programs[best]
     if test_runs and refine:
         whole = make_simulation_data(_joined(fitted, held_out, layout.max_lag), layout, None,
@@ -125,6 +144,16 @@ def choose_model(
     for k, row in enumerate(rows):
         row["chosen"] = k == best
     return Choice(chosen, rows)
+
+
+def _free_run_score(program: Program, runs, engine: str) -> HeldOutScore:
+    """:func:`~skgp_ehsi.gp.holdout.held_out_score` of the program's free-run errors, record
+    after record in time order (a diverged run scores ``inf``)."""
+    result = simulate(program, 0.0, 1.0, runs, stop_on_divergence=False, engine=engine)
+    outputs = result[0]
+    errors = [(outputs[:, s] - runs.target[:, s])[runs.active[:, s]]
+              for s in range(runs.n_segments)]
+    return held_out_score(np.concatenate(errors))
 
 
 def _stress_runs(records: Sequence[Trajectory], layout: SimulationLayout, band, rng):

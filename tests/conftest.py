@@ -49,3 +49,17 @@ def _nonlinear_model(plant, speed, output_lags: int, input_lags: int, generation
                               population_size=60, generations=generations,
                               function_set=("add", "sub", "mul", "tanh"),
                               random_state=0).fit(u, y)
+
+
+@pytest.fixture
+def held_out_score_of():
+    """``held_out_score_of(rms, standard_error)``: a HeldOutScore whose two equal blocks give
+    exactly that standard error."""
+    from skgp_ehsi.gp.holdout import HeldOutScore
+
+    def make(rms: float, standard_error: float) -> HeldOutScore:
+        # Two blocks m +- d: the std (ddof=1) is d * sqrt(2), the standard error d.
+        mse = rms**2
+        return HeldOutScore(rms, np.array([mse - standard_error, mse + standard_error]))
+
+    return make

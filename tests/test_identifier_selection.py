@@ -73,3 +73,60 @@ def test_the_identifier_reports_its_candidates_and_never_fits_the_held_out_tail(
                                 **settings).fit(u, tail_changed).candidates_[0]
     np.testing.assert_array_equal(first["fitness_loss"], second["fitness_loss"])
     assert not np.array_equal(first["held_out_sse"], second["held_out_sse"])
+
+
+def _noisy_front(first_order_plant):
+    """Heads and tails of the plant with output noise, and three candidates: an exact model
+    with a negligible extra term (16 nodes), a slightly wrong smaller one (10) and a wrong one."""
+    u, y = first_order_plant(0, 40, hold=12, gain=2.0)
+    y = y + np.random.default_rng(3).normal(0, 0.01, y.size)
+    heads, tails = split_tails([_trajectory(u, y)], 0.3, max_lag=0)
+    front = [(parse(text, ["x0", "x1"], FS), 0.1, 0.0, 1.0) for text in (
+        "0.9 * x0 + 0.1 * tanh(2 * x1) + 1e-6 * x0 * x1",
+        "0.9 * x0 + 0.1 * tanh(1.98 * x1)",
+        "0.9 * x0 + 0.1 * tanh(1.5 * x1)")]
+    return front, heads, tails
+
+
+@pytest.mark.parametrize(("rule", "chosen"), [("lowest_error", 0), ("one_standard_error", 1)])
+def test_the_one_standard_error_rule_takes_the_smaller_of_two_close_candidates(
+        first_order_plant, rule, chosen):
+    front, heads, tails = _noisy_front(first_order_plant)
+    choice = choose_model(front, heads, tails, SimulationLayout(n_inputs=1, increment=False),
+                          max_terms=1, refine=False, divergence_margin=1.0, engine="numpy",
+                          random_state=np.random.default_rng(0), selection_rule=rule)
+    rows = choice.rows
+    # Measured on this noise (seed 3): RMS 0.0102 (limit 0.0109), 0.0106 and 0.067.
+    assert rows[0]["ranked_rms"] < rows[1]["ranked_rms"] <= rows[0]["ranked_rms_limit"]
+    assert rows[2]["ranked_rms"] > rows[0]["ranked_rms_limit"]
+    assert rows[1]["size"] < rows[0]["size"]
+    assert [row["chosen"] for row in rows] == [k == chosen for k in range(3)]
+    assert choice.program.size == rows[chosen]["size"]
+
+
+def test_an_unknown_selection_rule_is_named(first_order_plant):
+    front, heads, tails = _noisy_front(first_order_plant)
+    with pytest.raises(ValueError, match="selection_rule must be one of"):
+        choose_model(front, heads, tails, SimulationLayout(n_inputs=1, increment=False),
+                     max_terms=1, refine=False, divergence_margin=1.0, engine="numpy",
+                     random_state=np.random.default_rng(0), selection_rule="smallest")
+
+
+def test_the_identifier_reports_what_the_one_standard_error_rule_ranked(record):
+    u, y = record(300)
+    model = GPSystemIdentifier(speed=None, target="output", population_size=40, generations=4,
+                               horizon=20, max_terms=3, function_set=("add", "sub", "mul", "tanh"),
+                               validation_fraction=0.3, selection_rule="one_standard_error",
+                               random_state=0).fit(u, y)
+    table = model.candidates_[0]
+    assert table["chosen"].sum() == 1
+    chosen = table[table["chosen"]].iloc[0]
+    stable = table[table["stable"]]
+    best = stable.loc[stable["ranked_rms"].idxmin()]
+    # Within one standard error of the best stable candidate, and no larger than any other
+    # candidate that is.
+    assert chosen["ranked_rms"] <= best["ranked_rms_limit"]
+    near = stable[stable["ranked_rms"] <= best["ranked_rms_limit"]]
+    assert chosen["size"] == near["size"].min()
+    with pytest.raises(ValueError, match="selection_rule"):
+        GPSystemIdentifier(selection_rule="smallest").fit(u, y)

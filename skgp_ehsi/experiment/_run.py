@@ -25,6 +25,7 @@ from ..dynamics import (
     simulate_record,
 )
 from ..gp.evaluate import evaluate, feature_rows
+from ..gp.holdout import select_order
 from ..gp.parse import parse
 from ..gp.primitives import FunctionSet
 from ..gp.program import Program
@@ -38,7 +39,6 @@ from ._candidates import (
     prior_knowledge_seeds,
     refine_candidate,
     refinement_problem,
-    select_order,
     with_linear_terms,
 )
 from ._refine import refine_program
@@ -291,7 +291,7 @@ def run_experiment(
        then the candidate is simulated over the whole training record and scored on its
        held-out tail, which it was not fitted on. The smallest candidate within one standard
        error of the best held-out error is GP 1, and so on
-       (:func:`~skgp_ehsi.experiment._candidates.select_order`).
+       (:func:`~skgp_ehsi.gp.holdout.select_order`).
     4. The chosen models' constants are refitted on the whole training record.
 
     The validation records are only scored, never used to fit or choose.
