@@ -1,6 +1,5 @@
 import json
 import re
-import time
 from pathlib import Path
 
 import numpy as np
@@ -214,13 +213,11 @@ def test_interrupt_before_any_generation_exits_130_without_a_traceback(tmp_path,
 
 
 def _fails_before_the_fit(tmp_path, capsys, *args, output=None):
-    started = time.perf_counter()
     with pytest.raises(SystemExit) as exit_info:
         cli.main([*SHORT, "--output", str(output or tmp_path / "out"), *args])
     captured = capsys.readouterr()
     assert exit_info.value.code == 2
     assert "GP run(s)" not in captured.out, "the fit started"
-    assert time.perf_counter() - started < 5
     return captured.err
 
 

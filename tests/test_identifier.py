@@ -209,7 +209,7 @@ def _free_run_rms(model, record):
 ACTUATOR = dict(speed="derived", speed_time_constant=0.02, function_set=("add", "sub", "mul",
                 "tanh"), init_depth=(2, 4), population_size=150, generations=25, horizon=10,
                 switch_generation=5, output_lags=0, input_lags=0, max_terms=1,
-                refine_by_free_run=False, engine="compiled")
+                refine_by_free_run=False, engine="auto")
 SEEDS = range(10)
 
 
@@ -221,7 +221,9 @@ def test_simulation_error_simulates_the_training_record_better_than_one_step():
     # the claim is the medians' ratio (0.68), not a per-seed win. On the validation records the
     # two fitnesses were alike at this small budget (medians 16.2 against 19.5 and 34.5
     # against 33.8 mrad, two one-step divergences); benchmarks/freerun.py measures them at a
-    # larger one. The compiled engine because it is the identifier's default.
+    # larger one. engine="auto", the identifier's default: compiled where numba is installed
+    # (the figures above), numpy otherwise (the 8 of 10 and medians 19.2 against 28.3 mrad
+    # were measured on it, numpy 2.4.6).
     train = load_actuator_records()["train"]
     medians = {}
     for fitness in ("one_step", "multiple_shooting"):

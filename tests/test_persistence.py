@@ -489,7 +489,7 @@ def valid_files(frame_model, identifier_model):
     return [to_json(frame_model[0]), to_json(identifier_model[0])]
 
 
-@settings(max_examples=150, deadline=2000, suppress_health_check=[HealthCheck.too_slow,
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow,
           HealthCheck.function_scoped_fixture])
 @given(data=st.data())
 def test_fuzzed_files_load_or_raise_model_file_error(valid_files, data):

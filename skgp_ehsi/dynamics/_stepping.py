@@ -137,15 +137,19 @@ def resolve_plan(model, features, sampling_period, speed_time_constant, target) 
 
 def _linear_predictor(regressor) -> Callable[[np.ndarray], np.ndarray] | None:
     """``X @ coef_ + intercept_`` for a fitted scikit-learn linear model of one output whose
-    ``predict`` is :class:`~sklearn.linear_model.LinearRegression`'s own (Ridge, Lasso and
-    the other linear models inherit the same one), else None.
+    ``predict`` and decision function are :class:`~sklearn.linear_model.LinearRegression`'s
+    own (Lasso, Lars and other linear models inherit both; Ridge has its own ``predict`` and
+    takes the general path), else None.
 
     That ``predict`` validates its input on every call, which costs far more than the product
     on the few rows of one step (an ARX model stepped 3,000 times spent 1.2 ms per step in it);
     the simulator builds every row itself, so the check is already done. Same arithmetic, so
     the same trajectory.
     """
-    if type(regressor).predict is not LinearRegression.predict:
+    kind = type(regressor)
+    if (kind.predict is not LinearRegression.predict
+            or getattr(kind, "_decision_function", None)
+            is not LinearRegression._decision_function):
         return None
     coef, intercept = getattr(regressor, "coef_", None), getattr(regressor, "intercept_", None)
     if not isinstance(coef, np.ndarray) or coef.ndim != 1 or intercept is None:

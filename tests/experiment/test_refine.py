@@ -3,6 +3,7 @@ import pytest
 
 from skgp_ehsi.dynamics import filter_coefficient
 from skgp_ehsi.experiment._refine import RefinementProblem, compile_program, refine_program
+from skgp_ehsi.gp import compiled
 from skgp_ehsi.gp.evaluate import evaluate
 from skgp_ehsi.gp.parse import parse
 from skgp_ehsi.gp.primitives import FunctionSet
@@ -12,8 +13,12 @@ FUNCTIONS = FunctionSet.from_names(("add", "sub", "mul", "tanh"))
 DT = 0.01
 ALPHA = filter_coefficient(DT, 0.02)
 TRUE = "-0.0002 + -0.0001 * x1 + 0.005 * x2 + 0.0006 * x3 + -0.00005 * tanh(200 * x2)"
-# The compiled engine is in the test extra, so both engines run in CI.
-ENGINES = pytest.mark.parametrize("engine", ["numpy", "compiled"])
+# The compiled engine is in the test extra, so both engines run in CI; without numba (the
+# optional 'fast' extra) its cases skip.
+NEEDS_NUMBA = pytest.mark.skipif(not compiled.is_available(),
+                                 reason="numba (the optional 'fast' extra) is not installed")
+ENGINES = pytest.mark.parametrize("engine", ["numpy", pytest.param("compiled",
+                                                                   marks=NEEDS_NUMBA)])
 
 
 def simulate_plant(text, command):
@@ -82,6 +87,7 @@ def test_program_without_constants_is_returned_unchanged(record, engine):
     assert refine_program(program, problem) is program
 
 
+@NEEDS_NUMBA
 @pytest.mark.parametrize("horizon", [599, 100, 37])
 def test_both_engines_simulate_the_same_trajectories(record, horizon):
     position, speed, command = record
@@ -103,3 +109,21 @@ def test_an_unknown_engine_is_named(record):
     position, speed, command = record
     with pytest.raises(ValueError, match="engine must be"):
         RefinementProblem(position, speed, command, DT, ALPHA, 50, "fast")
+
+
+@NEEDS_NUMBA
+def test_the_compiled_engine_refuses_a_custom_primitive_and_auto_falls_back(record):
+    from skgp_ehsi.gp.primitives import make_function
+
+    position, speed, command = record
+    halve = make_function(lambda a: 0.5 * a, "halve", 1)
+    functions = FunctionSet((*FUNCTIONS.primitives, halve))
+    program = parse("0.001 * halve(x3) + 0.5 * x2 * 0.01", NAMES, functions)
+    theta = program.constants[program.codes == -1][None, :]
+    with pytest.raises(ValueError, match="built-in primitives only"):
+        RefinementProblem(position, speed, command, DT, ALPHA, 50, "compiled").simulate(
+            program, theta)
+    fallback = RefinementProblem(position, speed, command, DT, ALPHA, 50, "auto")
+    reference = RefinementProblem(position, speed, command, DT, ALPHA, 50, "numpy")
+    np.testing.assert_array_equal(fallback.simulate(program, theta),
+                                  reference.simulate(program, theta))

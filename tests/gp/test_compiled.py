@@ -242,7 +242,7 @@ def test_the_compiled_simulation_steps_as_the_numpy_one(output_lags, input_lags,
     # Without tanh the two loops do the same IEEE operations in the same order: the same bits,
     # every step, every divergence. (With tanh, its last bit is amplified by the dynamics.)
     functions = FunctionSet.from_names(["add", "sub", "mul", "div"])
-    compared = diverged = 0
+    compared = diverged = held = 0
     for _ in range(60):
         program = random_tree(rng, int(rng.integers(2, 5)), "grow", functions,
                               TerminalSpec(layout.n_features, (-1.0, 1.0)))
@@ -251,6 +251,8 @@ def test_the_compiled_simulation_steps_as_the_numpy_one(output_lags, input_lags,
             modes = {"stop_on_divergence": stop, "hold_at_band": hold}
             reference = simulate(program, *scale, data, **modes)
             value = simulate(program, *scale, data, **modes, engine="compiled")
+            if hold:
+                held += bool(np.isin(reference[0], [data.lower, data.upper]).any())
             if reference is None:
                 assert value is None
                 diverged += 1
@@ -258,4 +260,4 @@ def test_the_compiled_simulation_steps_as_the_numpy_one(output_lags, input_lags,
             compared += 1
             np.testing.assert_array_equal(value[1], reference[1])  # the same divergences
             np.testing.assert_array_equal(value[0], reference[0])
-    assert compared > 30 and diverged > 0, (compared, diverged)
+    assert compared > 30 and diverged > 0 and held > 0, (compared, diverged, held)

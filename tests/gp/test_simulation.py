@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 
 from skgp_ehsi.dynamics import DynamicFeatures, derive_speed, filter_coefficient, speed_step
+from skgp_ehsi.gp import compiled
 from skgp_ehsi.gp.evolution import EvolutionConfig, evolve
 from skgp_ehsi.gp.fitness import BUILTIN_METRICS
 from skgp_ehsi.gp.parallel import ScoreSettings
@@ -135,16 +136,35 @@ def test_diverging_candidates_get_the_worst_loss():
         assert hit.any() and np.isnan(outputs[-1, hit]).all()
 
 
+ENGINES = pytest.mark.parametrize("engine", ["numpy", pytest.param(
+    "compiled", marks=pytest.mark.skipif(not compiled.is_available(),
+                                         reason="numba (the optional 'fast' extra) is missing"))])
+
+
+@ENGINES
 @pytest.mark.parametrize("text", ["x0 * 3", "x0 * 1e308 * 1e308", "x0 / (x0 - x0)", "-x0 * 3"])
-def test_held_trajectories_stay_at_the_band_and_never_diverge(text):
+def test_held_trajectories_stay_at_the_band_and_never_diverge(text, engine):
     p, _, u = plant(200, 7)
     data = make_simulation_data([trajectory(p, u)], layout(), 50)
     outputs, diverged_at = simulate(parse(text, names(3)), 0.0, 1.0, data,
-                                    stop_on_divergence=False, hold_at_band=True)
+                                    stop_on_divergence=False, hold_at_band=True, engine=engine)
     assert np.all(diverged_at == -1) and np.all(np.isfinite(outputs))
     assert outputs.min() >= data.lower and outputs.max() <= data.upper
     # Each of these leaves the band within the horizon, and is then held at one of its edges.
     assert np.isin(outputs[-1], [data.lower, data.upper]).any()
+
+
+@ENGINES
+def test_a_held_nan_goes_to_the_lower_edge(engine):
+    p, _, u = plant(200, 7)
+    data = make_simulation_data([trajectory(p, u)], layout(), 50)
+    # inf - inf: NaN at every step whose output is not 0.
+    program = parse("x0 * 1e308 * 1e308 - x0 * 1e308 * 1e308", names(3))
+    outputs, diverged_at = simulate(program, 0.0, 1.0, data, stop_on_divergence=False,
+                                    hold_at_band=True, engine=engine)
+    moving = data.y0 != 0.0
+    assert moving.any() and np.all(diverged_at == -1)
+    np.testing.assert_array_equal(outputs[:, moving][data.active[:, moving]], data.lower)
 
 
 def test_scorer_has_the_one_step_scorer_interface():
