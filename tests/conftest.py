@@ -4,6 +4,19 @@ import numpy as np
 import pytest
 
 
+def pytest_collection_modifyitems(config, items):
+    """Skip the tests marked ``needs_numba`` where numba (the optional 'fast' extra, which the
+    test extra installs) is missing, so that the numpy engine's tests still run there."""
+    from skgp_ehsi.gp.compiled import is_available
+
+    if is_available():
+        return
+    skip = pytest.mark.skip(reason="numba (the optional 'fast' extra) is not installed")
+    for item in items:
+        if item.get_closest_marker("needs_numba"):
+            item.add_marker(skip)
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)

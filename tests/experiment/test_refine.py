@@ -3,7 +3,6 @@ import pytest
 
 from skgp_ehsi.dynamics import filter_coefficient
 from skgp_ehsi.experiment._refine import RefinementProblem, compile_program, refine_program
-from skgp_ehsi.gp import compiled
 from skgp_ehsi.gp.evaluate import evaluate
 from skgp_ehsi.gp.parse import parse
 from skgp_ehsi.gp.primitives import FunctionSet
@@ -13,12 +12,9 @@ FUNCTIONS = FunctionSet.from_names(("add", "sub", "mul", "tanh"))
 DT = 0.01
 ALPHA = filter_coefficient(DT, 0.02)
 TRUE = "-0.0002 + -0.0001 * x1 + 0.005 * x2 + 0.0006 * x3 + -0.00005 * tanh(200 * x2)"
-# The compiled engine is in the test extra, so both engines run in CI; without numba (the
-# optional 'fast' extra) its cases skip.
-NEEDS_NUMBA = pytest.mark.skipif(not compiled.is_available(),
-                                 reason="numba (the optional 'fast' extra) is not installed")
-ENGINES = pytest.mark.parametrize("engine", ["numpy", pytest.param("compiled",
-                                                                   marks=NEEDS_NUMBA)])
+# The compiled engine is in the test extra, so both engines run in CI.
+ENGINES = pytest.mark.parametrize(
+    "engine", ["numpy", pytest.param("compiled", marks=pytest.mark.needs_numba)])
 
 
 def simulate_plant(text, command):
@@ -87,7 +83,7 @@ def test_program_without_constants_is_returned_unchanged(record, engine):
     assert refine_program(program, problem) is program
 
 
-@NEEDS_NUMBA
+@pytest.mark.needs_numba
 @pytest.mark.parametrize("horizon", [599, 100, 37])
 def test_both_engines_simulate_the_same_trajectories(record, horizon):
     position, speed, command = record
@@ -111,7 +107,7 @@ def test_an_unknown_engine_is_named(record):
         RefinementProblem(position, speed, command, DT, ALPHA, 50, "fast")
 
 
-@NEEDS_NUMBA
+@pytest.mark.needs_numba
 def test_the_compiled_engine_refuses_a_custom_primitive_and_auto_falls_back(record):
     from skgp_ehsi.gp.primitives import make_function
 

@@ -25,8 +25,6 @@ from skgp_ehsi.gp.program import Program
 
 ALL = FunctionSet(tuple(BUILTIN_PRIMITIVES.values()))
 NAMES = ["x0", "x1", "x2"]
-needs_numba = pytest.mark.skipif(not compiled.is_available(),
-                                 reason="numba (the fast extra) is not installed")
 
 
 def _inputs(n=700, seed=0):
@@ -86,7 +84,7 @@ def _agree(reference, value, program=None, rows=None):
     return 1
 
 
-@needs_numba
+@pytest.mark.needs_numba
 def test_the_kernels_share_the_opcodes_and_load_from_numbas_cache_in_a_new_process(tmp_path):
     from skgp_ehsi.gp import _kernels
 
@@ -107,7 +105,7 @@ def test_the_kernels_share_the_opcodes_and_load_from_numbas_cache_in_a_new_proce
     assert runs == [["0", "1"], ["1", "0"]], runs
 
 
-@needs_numba
+@pytest.mark.needs_numba
 def test_tanh_is_within_two_ulp_of_numpys_everywhere():
     rng = np.random.default_rng(1)
     grid = np.concatenate([
@@ -129,7 +127,7 @@ def test_tanh_is_within_two_ulp_of_numpys_everywhere():
     assert np.array_equal(np.signbit(value[finite]), np.signbit(reference[finite]))
 
 
-@needs_numba
+@pytest.mark.needs_numba
 @pytest.mark.parametrize("seed", range(40))
 def test_random_programs_agree_with_the_numpy_engine(seed):
     rng = np.random.default_rng(seed)
@@ -148,7 +146,7 @@ def test_random_programs_agree_with_the_numpy_engine(seed):
     assert amplified <= 3, amplified
 
 
-@needs_numba
+@pytest.mark.needs_numba
 def test_every_primitive_at_its_edges():
     edges = np.array([0.0, -0.0, 1e-7, -1e-7, 1e-6, -1e-6, 49.9, 50.0, 50.1, 710.0, -710.0,
                       1e300, -1e300, np.inf, -np.inf, np.nan, 3.0, -3.0])
@@ -163,7 +161,7 @@ def test_every_primitive_at_its_edges():
         _agree(reference, engine.output(program))
 
 
-@needs_numba
+@pytest.mark.needs_numba
 def test_scores_agree_and_custom_primitives_stay_with_numpy():
     X = _inputs(400)
     y = X[:, 0] * X[:, 1] + np.tanh(X[:, 2])
@@ -184,7 +182,7 @@ def test_scores_agree_and_custom_primitives_stay_with_numpy():
     assert scores["numpy"][-1][1:] == scores["compiled"][-1][1:]  # the numpy path, exactly
 
 
-@needs_numba
+@pytest.mark.needs_numba
 def test_a_compiled_fit_is_reproducible_for_any_n_jobs(monkeypatch):
     from skgp_ehsi.gp import parallel
 
@@ -230,7 +228,7 @@ def _simulation_problem(output_lags, input_lags, n_derivatives, increment, seed=
     return layout, make_simulation_data([trajectory], layout, 12)
 
 
-@needs_numba
+@pytest.mark.needs_numba
 @pytest.mark.parametrize(("output_lags", "input_lags", "n_derivatives", "increment"), [
     (0, 0, 1, True), (2, 1, 1, True), (1, 2, 0, False), (0, 0, 2, True)])
 def test_the_compiled_simulation_steps_as_the_numpy_one(output_lags, input_lags,

@@ -7,7 +7,6 @@ import pandas as pd
 import pytest
 
 from skgp_ehsi.dynamics import DynamicFeatures, derive_speed, filter_coefficient, speed_step
-from skgp_ehsi.gp import compiled
 from skgp_ehsi.gp.evolution import EvolutionConfig, evolve
 from skgp_ehsi.gp.fitness import BUILTIN_METRICS
 from skgp_ehsi.gp.parallel import ScoreSettings
@@ -136,9 +135,8 @@ def test_diverging_candidates_get_the_worst_loss():
         assert hit.any() and np.isnan(outputs[-1, hit]).all()
 
 
-ENGINES = pytest.mark.parametrize("engine", ["numpy", pytest.param(
-    "compiled", marks=pytest.mark.skipif(not compiled.is_available(),
-                                         reason="numba (the optional 'fast' extra) is missing"))])
+ENGINES = pytest.mark.parametrize(
+    "engine", ["numpy", pytest.param("compiled", marks=pytest.mark.needs_numba)])
 
 
 @ENGINES
