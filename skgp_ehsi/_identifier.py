@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from functools import partial
 from numbers import Integral, Real
 from typing import ClassVar
 
@@ -32,7 +33,7 @@ from ._identifier_data import (
 )
 from ._identifier_linear import PREDICT_BOUND_FACTOR, LinearModelsMixin
 from ._identifier_selection import SELECTION_RULES, choose_model, split_tails
-from ._orders import choose_orders
+from ._orders import choose_structure
 from ._progress import progress_reporter
 from ._results import (
     EXPRESSION_PRECISION,
@@ -44,6 +45,7 @@ from ._results import (
 )
 from .dynamics import SimulationDivergedWarning, filter_coefficient, speed_step
 from .gp.primitives import DEFAULT_FUNCTION_SET
+from .gp.program import Program
 from .gp.runs import best_run, run_independent
 from .gp.schedule import run_with_switch
 from .gp.simplify import simplify
@@ -75,12 +77,14 @@ class GPSystemIdentifier(LinearModelsMixin, RegressorMixin, BaseEstimator):
     input_lags : int or "auto", default="auto"
         Earlier values of every input (``u[k-1] .. u[k-input_lags]``); ``"auto"`` as for
         ``output_lags``.
-    speed : {"derived", "measured"} or None, default="derived"
+    speed : {"auto", "derived", "measured"} or None, default="derived"
         The output's speed as a regressor: derived from the output by the causal filter of
         :func:`~skgp_ehsi.dynamics.derive_speed`, or read from the records' speed columns in
         training. In simulation it is always derived from the simulated output by the same
         filter (:func:`~skgp_ehsi.dynamics.speed_step` with ``speed_time_constant``). None
-        leaves it out.
+        leaves it out. ``"auto"`` chooses between ``"derived"`` and None with the lags, by
+        the same blocked free-run check (the derived speed spans what one more output lag
+        spans, so at an equal number of regressors it is kept; see ``speed_``).
     acceleration : bool, default=False
         Add the acceleration, derived from the speed by the same filter.
     speed_time_constant : float or None, default=None
@@ -177,14 +181,18 @@ engine, random_state, verbose
         Why that run stopped.
     candidates_ : list of (pandas.DataFrame or None)
         Per output, with ``refine_by_free_run`` or ``validation_fraction``: the candidates
-        ranked (front index, size, fitness loss, free-run SSE before and after refinement,
+        ranked (front index, -1 for the model linear in the regressors that term models
+        always rank too; size, fitness loss, free-run SSE before and after refinement,
         held-out SSE, the free-run RMS they were ranked by and one standard error above it,
         stability, which one was chosen); otherwise None.
     output_lags_, input_lags_ : int
         The lags used: the settings, or those chosen for ``"auto"``.
+    speed_ : {"derived", "measured"} or None
+        The speed option used: the setting, or the one chosen for ``speed="auto"``.
     orders_ : pandas.DataFrame or None
-        With ``"auto"`` lags, the blocked free-run score of every pair tried (per output);
-        otherwise None.
+        With ``"auto"`` lags or speed, the blocked free-run score of every structure tried
+        (columns ``speed``, missing for None, ``output_lags``, ``input_lags``,
+        ``free_run_rms``, ``output``); otherwise None.
     max_lag_ : int
         ``max(output_lags_, input_lags_)``; a simulation starts from ``max_lag_ + 1``
         samples.
@@ -232,7 +240,7 @@ engine, random_state, verbose
         **_GP_CONSTRAINTS,
         "output_lags": [Interval(Integral, 0, None, closed="left"), StrOptions({"auto"})],
         "input_lags": [Interval(Integral, 0, None, closed="left"), StrOptions({"auto"})],
-        "speed": [StrOptions({"derived", "measured"}), None],
+        "speed": [StrOptions({"auto", "derived", "measured"}), None],
         "acceleration": ["boolean"],
         "speed_time_constant": [Interval(Real, 0, None, closed="left"), None],
         "sampling_period": [Interval(Real, 0, None, closed="neither"), None],
@@ -396,17 +404,9 @@ engine, random_state, verbose
                 f"stamps, {stamped:g} s apart; drop one of the two or resample the records."
             )
         self.sampling_period_ = float(self.sampling_period or stamped or 1.0)
-        per_output = [
-            [
-                trajectory(
-                    u, y[:, o], None if records.speeds is None else records.speeds[r][:, o],
-                    self._n_derivatives(), self.sampling_period_, self.speed_time_constant,
-                )
-                for r, (u, y) in enumerate(zip(records.inputs, records.outputs, strict=True))
-            ]
-            for o in range(self.n_outputs_)
-        ]
-        self.output_lags_, self.input_lags_ = self._orders(per_output)
+        per_speed = {speed: self._trajectories(records, speed) for speed in self._speeds()}
+        self.speed_, self.output_lags_, self.input_lags_ = self._orders(per_speed)
+        per_output = per_speed[self.speed_]
         self.max_lag_ = max(self.output_lags_, self.input_lags_)
         for k, u in enumerate(records.inputs):
             if u.shape[0] < self.max_lag_ + 2:
@@ -433,28 +433,57 @@ engine, random_state, verbose
         self.history_ = self.histories_[0]
         return self
 
-    def _orders(self, per_output) -> tuple[int, int]:
-        """The lags, chosen from the estimation data where they are ``"auto"``."""
+    def _speeds(self) -> list:
+        """The speed options tried: both for ``"auto"`` (only the derived speed carries an
+        acceleration), else the setting."""
+        if self.speed != "auto":
+            return [self.speed]
+        return ["derived"] if self.acceleration else ["derived", None]
+
+    def _trajectories(self, records, speed) -> list[list]:
+        """Per output, the records as trajectories with the derivative states ``speed`` asks
+        for."""
+        n_derivatives = self._n_derivatives(speed)
+        return [
+            [
+                trajectory(
+                    u, y[:, o], None if records.speeds is None else records.speeds[r][:, o],
+                    n_derivatives, self.sampling_period_, self.speed_time_constant,
+                )
+                for r, (u, y) in enumerate(zip(records.inputs, records.outputs, strict=True))
+            ]
+            for o in range(self.n_outputs_)
+        ]
+
+    def _orders(self, per_speed: dict) -> tuple:
+        """The speed option and the lags, chosen from the estimation data where they are
+        ``"auto"``."""
         fixed_output = None if self.output_lags == "auto" else self.output_lags
         fixed_input = None if self.input_lags == "auto" else self.input_lags
         self.orders_ = None
-        if fixed_output is not None and fixed_input is not None:
-            return fixed_output, fixed_input
+        if fixed_output is not None and fixed_input is not None and len(per_speed) == 1:
+            return next(iter(per_speed)), fixed_output, fixed_input
         chosen, tables = [], []
-        for trajectories in per_output:
-            if self.validation_fraction is not None:  # the held-out tails stay unseen
-                trajectories = split_tails(trajectories, self.validation_fraction, 0)[0]
+        for o in range(self.n_outputs_):
+            structures = {}
+            for speed, per_output in per_speed.items():
+                trajectories = per_output[o]
+                if self.validation_fraction is not None:  # the held-out tails stay unseen
+                    trajectories = split_tails(trajectories, self.validation_fraction, 0)[0]
+                structures[speed] = (partial(self._layout, speed=speed), trajectories)
             band = output_band(trajectories, self.divergence_margin)
-            p, q, table = choose_orders(self._layout, trajectories, band, fixed_output,
-                                        fixed_input)
-            chosen.append((p, q))
-            tables.append(pd.DataFrame(table).assign(output=len(tables)))
+            speed, p, q, table = choose_structure(structures, band, fixed_output, fixed_input)
+            chosen.append((speed, p, q))
+            tables.append(pd.DataFrame(table).assign(output=o))
         self.orders_ = pd.concat(tables, ignore_index=True)
-        # One set of lags serves every output's model: the largest any output asked for.
-        return max(p for p, _ in chosen), max(q for _, q in chosen)
+        # One structure serves every output's model: the derived speed if any output asked
+        # for it, and the largest lags any output asked for.
+        speeds = [speed for speed, _, _ in chosen]
+        speed = "derived" if "derived" in speeds else speeds[0]
+        return speed, max(p for _, p, _ in chosen), max(q for _, _, q in chosen)
 
-    def _layout(self, output_lags=None, input_lags=None) -> SimulationLayout:
-        n_derivatives = self._n_derivatives()
+    def _layout(self, output_lags=None, input_lags=None, *, speed="fitted") -> SimulationLayout:
+        n_derivatives = self._n_derivatives(self.speed_ if speed == "fitted" else speed)
         return SimulationLayout(
             n_inputs=self.n_features_in_,
             output_lags=self.output_lags_ if output_lags is None else output_lags,
@@ -472,12 +501,12 @@ engine, random_state, verbose
             list(self.feature_names_in_) if hasattr(self, "feature_names_in_")
             else [f"u{i}" for i in range(self.n_features_in_)]
         )
-        return [regressor_names(input_names, output, self._n_derivatives(), self.output_lags_,
-                                self.input_lags_)
+        return [regressor_names(input_names, output, self._n_derivatives(self.speed_),
+                                self.output_lags_, self.input_lags_)
                 for output in self._output_names()]
 
-    def _n_derivatives(self) -> int:
-        return 0 if self.speed is None else 1 + bool(self.acceleration)
+    def _n_derivatives(self, speed) -> int:
+        return 0 if speed is None else 1 + bool(self.acceleration)
 
     def _output_names(self) -> list[str]:
         if self._record_mode:
@@ -489,8 +518,9 @@ engine, random_state, verbose
         data = one_step_data(trajectories, layout)
         seeds = parse_seed_programs(self.seed_programs, names, config.function_set,
                                     config.max_depth, config.max_size)
-        if config.max_terms > 1:  # prior knowledge: the model linear in the regressors
-            seeds.append(linear_program(config.function_set, layout.n_features))
+        baseline = self._baseline(config, layout)
+        if baseline is not None:  # prior knowledge: the model linear in the regressors
+            seeds.append(baseline)
         with progress_reporter(self.verbose, self.n_runs, config.generations) as report:
             common = dict(seeds=seeds, n_jobs=self.n_jobs, callback_factory=report)
             if self.fitness == "one_step":
@@ -521,7 +551,7 @@ engine, random_state, verbose
                 front, trajectories, held_out, layout, max_terms=config.max_terms,
                 refine=self.refine_by_free_run, divergence_margin=self.divergence_margin,
                 engine=config.engine, random_state=np.random.default_rng(seed),
-                selection_rule=self.selection_rule,
+                selection_rule=self.selection_rule, baseline=self._baseline(config, layout),
             )
             program, candidates = choice.program, pd.DataFrame(choice.rows)
         else:
@@ -539,6 +569,14 @@ engine, random_state, verbose
             self.best_error_ = float(state.best_loss)
             self.n_generations_ = state.n_generations
             self.stop_reason_ = state.stop_reason
+
+    @staticmethod
+    def _baseline(config, layout) -> Program | None:
+        """For term models, the model linear in the regressors, ranked with the candidates."""
+        names = {primitive.name for primitive in config.function_set.primitives}
+        if config.max_terms < 2 or not {"add", "mul"} <= names:
+            return None
+        return linear_program(config.function_set, layout.n_features)
 
     # -- simulation ----------------------------------------------------------------------------
 

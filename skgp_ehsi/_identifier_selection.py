@@ -87,8 +87,14 @@ def choose_model(
     engine: str,
     random_state: np.random.Generator,
     selection_rule: str = "lowest_error",
+    baseline: Program | None = None,
 ) -> Choice:
-    """The candidate chosen by ``selection_rule`` (see the module docstring)."""
+    """The candidate chosen by ``selection_rule`` (see the module docstring).
+
+    ``baseline`` (for term models, the model linear in the regressors) joins the front's
+    candidates with ``front_index`` -1, so that a nonlinear model is reported only where it
+    wins the ranking.
+    """
     if selection_rule not in SELECTION_RULES:
         raise ValueError(f"selection_rule must be one of {SELECTION_RULES}, "
                          f"got {selection_rule!r}.")
@@ -100,9 +106,11 @@ def choose_model(
     one_step = one_step_data(fitted, layout)
     bases = basis_evaluator(one_step.rows, engine)
     order = np.argsort([entry[1] for entry in front], kind="stable")[:N_CANDIDATES]
+    candidates = [(index, *front[index]) for index in order.tolist()]
+    if baseline is not None:
+        candidates.append((-1, baseline, np.nan, 0.0, 1.0))
     rows, programs, scores = [], [], []
-    for index in order.tolist():
-        raw, loss, intercept, slope = front[index]
+    for index, raw, loss, intercept, slope in candidates:
         if max_terms > 1:
             # Every sum split and re-weighted: one flat weighted sum of the evolved terms,
             # however deep crossover nested them (the refinement below replaces the scaling

@@ -1,19 +1,22 @@
-"""``output_lags="auto"`` / ``input_lags="auto"``: orders from a blocked free-run check.
+"""``output_lags="auto"`` / ``input_lags="auto"`` / ``speed="auto"``: orders from a blocked
+free-run check.
 
-For every pair of lags in the grid, a model linear in the identifier's own regressors (the
-output, its derivatives, the inputs and the lags, with an intercept, by least squares) is
-fitted on the first half of every estimation record and simulated in free run on the second
-half, and the other way round. The score is the mean of the two RMS errors (a diverged run
-scores infinity). The orders kept are the smallest (fewest lags in total, then fewest output
-lags) whose score is within ``ORDER_TOLERANCE`` of the best (plus a millionth of the
-divergence band, for records without noise), because the evolved terms add what a linear
-model lacks, and every lag widens the search. Only the data passed to ``fit``
-is used (with ``validation_fraction``, only the part evolution sees).
+For every structure tried (a speed option and a pair of lags), a model linear in the
+identifier's own regressors (the output, its derivatives, the inputs and the lags, with an
+intercept, by least squares) is fitted on the first half of every estimation record and
+simulated in free run on the second half, and the other way round. The score is the mean of the
+two RMS errors (a diverged run scores infinity). The structure kept is the smallest (fewest
+regressors of the output and its lags, derivatives included, plus input lags; then, at equal
+count, the one with the derived speed, whose linear span is the same as one more output lag;
+then fewest output lags) whose score is within ``ORDER_TOLERANCE`` of the best (plus a
+millionth of the divergence band, for records without noise), because the evolved terms add
+what a linear model lacks, and every regressor widens the search. Only the data passed to
+``fit`` is used (with ``validation_fraction``, only the part evolution sees).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -24,7 +27,7 @@ from .gp.program import Program
 from .gp.simulation import SimulationLayout, Trajectory, make_simulation_data, one_step_data
 from .gp.terms import linear_program, weigh_terms
 
-__all__ = ["MAX_AUTO_LAG", "ORDER_TOLERANCE", "choose_orders"]
+__all__ = ["MAX_AUTO_LAG", "ORDER_TOLERANCE", "choose_structure"]
 
 #: The grid: 0 .. MAX_AUTO_LAG lags of the output and of every input.
 MAX_AUTO_LAG = 8
@@ -71,28 +74,36 @@ def blocked_score(layout: SimulationLayout, records: Sequence[Trajectory], band)
     return float(np.mean(errors))
 
 
-def choose_orders(
-    make_layout: Callable[[int, int], SimulationLayout],
-    records: Sequence[Trajectory],
+def choose_structure(
+    structures: Mapping[object, tuple[Callable[[int, int], SimulationLayout],
+                                      Sequence[Trajectory]]],
     band: tuple[float, float],
     output_lags: int | None,
     input_lags: int | None,
-) -> tuple[int, int, list[dict]]:
-    """``(output_lags, input_lags, table)``; a given (not None) order stays fixed."""
+) -> tuple[object, int, int, list[dict]]:
+    """``(key, output_lags, input_lags, table)`` over several regressor structures.
+
+    ``structures`` maps a key (the speed option) to the layout it makes for given lags and the
+    records with its derivative states. A given (not None) order stays fixed.
+    """
     output_grid = range(MAX_AUTO_LAG + 1) if output_lags is None else [output_lags]
     input_grid = range(MAX_AUTO_LAG + 1) if input_lags is None else [input_lags]
-    table = [
-        {"output_lags": p, "input_lags": q,
-         "free_run_rms": blocked_score(make_layout(p, q), records, band)}
-        for p in output_grid for q in input_grid
-    ]
+    table, counts = [], []
+    for key, (make_layout, records) in structures.items():
+        for p in output_grid:
+            for q in input_grid:
+                layout = make_layout(p, q)
+                table.append({"speed": key, "output_lags": p, "input_lags": q,
+                              "free_run_rms": blocked_score(layout, records, band)})
+                counts.append((layout.n_derivatives + p + q, -layout.n_derivatives, p))
     scores = np.array([row["free_run_rms"] for row in table])
-    if not np.isfinite(scores).any():
-        p, q = min((row["output_lags"], row["input_lags"]) for row in table)
-        return p, q, table
-    low, high = band
-    # Differences below a millionth of the band are rounding, not better dynamics.
-    threshold = (1.0 + ORDER_TOLERANCE) * scores[np.isfinite(scores)].min() + 1e-6 * (high - low)
-    good = [row for row, s in zip(table, scores, strict=True) if s <= threshold]
-    chosen = min(good, key=lambda r: (r["output_lags"] + r["input_lags"], r["output_lags"]))
-    return chosen["output_lags"], chosen["input_lags"], table
+    if np.isfinite(scores).any():
+        low, high = band
+        # Differences below a millionth of the band are rounding, not better dynamics.
+        threshold = ((1.0 + ORDER_TOLERANCE) * scores[np.isfinite(scores)].min()
+                     + 1e-6 * (high - low))
+        candidates = [i for i, s in enumerate(scores) if s <= threshold]
+    else:
+        candidates = range(len(table))
+    chosen = table[min(candidates, key=counts.__getitem__)]
+    return chosen["speed"], chosen["output_lags"], chosen["input_lags"], table

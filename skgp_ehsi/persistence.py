@@ -62,7 +62,7 @@ _REGRESSOR_KEYS = _SHARED_KEYS | {"expression", "constants", "function_set",
                                   "slope", "expression_names"}
 _IDENTIFIER_KEYS = _SHARED_KEYS | {"expressions", "function_sets", "regressor_names",
                                    "n_outputs", "max_lag", "sampling_period", "band",
-                                   "record_mode", "one_dimensional", "lags"}
+                                   "record_mode", "one_dimensional", "lags", "speed"}
 # Parameters whose default is a tuple: JSON has only lists, so they are turned back on load.
 _TUPLE_PARAMETERS = ("function_set", "init_depth", "const_range")
 _ESTIMATORS = {"GPRegressor": GPRegressor, "GPSystemIdentifier": GPSystemIdentifier}
@@ -147,6 +147,7 @@ def _identifier_model(estimator: GPSystemIdentifier) -> dict:
         "n_outputs": int(estimator.n_outputs_),
         "max_lag": int(estimator.max_lag_),
         "lags": [int(estimator.output_lags_), int(estimator.input_lags_)],
+        "speed": estimator.speed_,
         "sampling_period": float(estimator.sampling_period_),
         "feature_names_in": None if feature_names is None else [str(n) for n in feature_names],
         "n_features_in": int(estimator.n_features_in_),
@@ -373,6 +374,7 @@ def _load_identifier(estimator: GPSystemIdentifier, model: dict, settings: dict,
     estimator.feature_names_ = [list(names) for names in regressor_names]
     estimator.n_outputs_ = n_outputs
     estimator.output_lags_, estimator.input_lags_ = lags
+    estimator.speed_ = _model_speed(model, settings)
     estimator.orders_ = None
     estimator.candidates_ = [None] * n_outputs
     estimator.max_lag_ = max_lag
@@ -424,6 +426,19 @@ def _model_lags(model: dict, settings: dict) -> tuple[int, int]:
             f"{settled[0]} and input_lags={settled[1]}."
         )
     return lags[0], lags[1]
+
+
+def _model_speed(model: dict, settings: dict) -> str | None:
+    """The speed option used: the file's record of it, which must agree with the setting
+    unless that is ``"auto"`` (files written before ``"auto"`` existed lack it)."""
+    speed = model.get("speed", settings["speed"])
+    if speed not in ("derived", "measured", None):
+        raise ModelFileError(f"The model file's speed {speed!r} is not 'derived', 'measured' "
+                             "or null.")
+    if settings["speed"] not in ("auto", speed):
+        raise ModelFileError(f"The model file's speed {speed!r} contradicts its setting "
+                             f"speed={settings['speed']!r}.")
+    return speed
 
 
 def save_model(estimator: GPRegressor | GPSystemIdentifier, path: str | os.PathLike) -> None:

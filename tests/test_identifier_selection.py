@@ -8,6 +8,7 @@ from skgp_ehsi._identifier_selection import choose_model, split_tails
 from skgp_ehsi.gp.parse import parse
 from skgp_ehsi.gp.primitives import FunctionSet
 from skgp_ehsi.gp.simulation import SimulationLayout, Trajectory
+from skgp_ehsi.gp.terms import linear_program
 
 FS = FunctionSet.from_names(["add", "sub", "mul", "tanh"])
 
@@ -63,6 +64,7 @@ def test_the_identifier_reports_its_candidates_and_never_fits_the_held_out_tail(
     table = model.candidates_[0]
     assert table["chosen"].sum() == 1
     assert np.isfinite(table["held_out_sse"]).all()
+    assert table["front_index"].iloc[-1] == -1  # the linear baseline, ranked last-added
     assert model.score(u, y) > 0.99
     # The evolution saw only the head: changing the tail changes nothing before the ranking.
     tail_changed = y.copy()
@@ -102,6 +104,21 @@ def test_the_one_standard_error_rule_takes_the_smaller_of_two_close_candidates(
     assert rows[1]["size"] < rows[0]["size"]
     assert [row["chosen"] for row in rows] == [k == chosen for k in range(3)]
     assert choice.program.size == rows[chosen]["size"]
+
+
+def test_the_linear_baseline_is_ranked_with_the_candidates_and_wins_over_a_wrong_one(
+        first_order_plant):
+    _, heads, tails = _noisy_front(first_order_plant)
+    # An even function of the input cannot follow the odd tanh(2 u); the linear model can.
+    wrong = [(parse("0.5 * x0 + 0.3 * tanh(x1 * x1)", ["x0", "x1"], FS), 0.1, 0.0, 1.0)]
+    choice = choose_model(wrong, heads, tails, SimulationLayout(n_inputs=1, increment=False),
+                          max_terms=8, refine=True, divergence_margin=1.0, engine="numpy",
+                          random_state=np.random.default_rng(0), baseline=linear_program(FS, 2))
+    rows = choice.rows
+    assert [row["front_index"] for row in rows] == [0, -1]
+    assert rows[1]["held_out_sse"] < rows[0]["held_out_sse"]
+    assert [row["chosen"] for row in rows] == [False, True]
+    assert "tanh" not in choice.program.to_infix(["y", "u"])
 
 
 def test_an_unknown_selection_rule_is_named(first_order_plant):

@@ -1,10 +1,12 @@
-"""Automatic lags: a blocked free-run check of a linear model in the identifier's regressors."""
+"""Automatic lags and speed: a blocked free-run check of a linear model in the identifier's
+regressors."""
 
 import numpy as np
 import pytest
 
 from skgp_ehsi import GPSystemIdentifier
-from skgp_ehsi._orders import MAX_AUTO_LAG, choose_orders
+from skgp_ehsi._orders import MAX_AUTO_LAG, choose_structure
+from skgp_ehsi.dynamics import speed_step
 from skgp_ehsi.gp.simulation import SimulationLayout, Trajectory, output_band
 
 
@@ -22,10 +24,37 @@ def _layout(p, q):
     return SimulationLayout(n_inputs=1, output_lags=p, input_lags=q)
 
 
+def _choose(record, output_lags=None, input_lags=None):
+    _, p, q, table = choose_structure({None: (_layout, record)}, output_band(record, 1.0),
+                                      output_lags, input_lags)
+    return p, q, table
+
+
+def _first_order(n=400, seed=0):
+    """y[k+1] = 0.8 y[k] + 0.4 u[k-1]: no earlier output, one input lag."""
+    rng = np.random.default_rng(seed)
+    u = np.repeat(rng.uniform(-1, 1, n // 10 + 1), 10)[:n]
+    y = np.zeros(n)
+    for k in range(1, n - 1):
+        y[k + 1] = 0.8 * y[k] + 0.4 * u[k - 1]
+    return u, y
+
+
+def _structures(u, y):
+    """The two speed options of the identifier: without, and with the speed y[k] - y[k-1]."""
+    speed = np.diff(y, prepend=y[0])[None, :]
+    return {
+        None: (_layout, [Trajectory(y, np.zeros((0, y.size)), u[None, :])]),
+        "derived": (lambda p, q: SimulationLayout(n_inputs=1, output_lags=p, input_lags=q,
+                                                  n_derivatives=1, derivative_step=speed_step),
+                    [Trajectory(y, speed, u[None, :])]),
+    }
+
+
 def test_the_orders_of_a_linear_plant_are_found():
     u, y = _second_order()
     record = [Trajectory(y, np.zeros((0, y.size)), u[None, :])]
-    p, q, table = choose_orders(_layout, record, output_band(record, 1.0), None, None)
+    p, q, table = _choose(record)
     assert (p, q) == (1, 2)
     assert len(table) == (MAX_AUTO_LAG + 1) ** 2
 
@@ -33,8 +62,27 @@ def test_the_orders_of_a_linear_plant_are_found():
 def test_a_fixed_order_stays_and_only_the_other_is_searched():
     u, y = _second_order()
     record = [Trajectory(y, np.zeros((0, y.size)), u[None, :])]
-    p, _, table = choose_orders(_layout, record, output_band(record, 1.0), 3, None)
+    p, _, table = _choose(record, output_lags=3)
     assert p == 3 and {row["output_lags"] for row in table} == {3}
+
+
+def test_a_first_order_plant_needs_no_speed():
+    u, y = _first_order()
+    band = output_band([Trajectory(y, np.zeros((0, y.size)), u[None, :])], 1.0)
+    speed, p, q, table = choose_structure(_structures(u, y), band, None, None)
+    assert (speed, p, q) == (None, 0, 1)
+    assert len(table) == 2 * (MAX_AUTO_LAG + 1) ** 2
+    assert {row["speed"] for row in table} == {None, "derived"}
+
+
+def test_at_equal_count_the_speed_stands_for_the_first_output_lag():
+    # y[k] and y[k-1] span what y[k] and its speed span: the same score, the speed kept.
+    u, y = _second_order()
+    band = output_band([Trajectory(y, np.zeros((0, y.size)), u[None, :])], 1.0)
+    speed, p, q, table = choose_structure(_structures(u, y), band, None, None)
+    assert (speed, p, q) == ("derived", 0, 2)
+    score = {(r["speed"], r["output_lags"], r["input_lags"]): r["free_run_rms"] for r in table}
+    assert score[("derived", 0, 2)] == pytest.approx(score[(None, 1, 2)], rel=1e-6, abs=1e-9)
 
 
 @pytest.fixture(scope="module")
@@ -70,3 +118,47 @@ def test_fixed_lags_are_reported_as_set():
     model = GPSystemIdentifier(output_lags=2, input_lags=0, speed=None, population_size=20,
                                generations=1, random_state=0).fit(u[:, None], y)
     assert (model.output_lags_, model.input_lags_, model.orders_) == (2, 0, None)
+
+
+@pytest.fixture(scope="module")
+def auto_speed_model():
+    u, y = _first_order(200)
+    model = GPSystemIdentifier(speed="auto", target="output", population_size=30,
+                               generations=2, horizon=20, random_state=0)
+    return model.fit(u[:, None], y), u
+
+
+def test_the_identifier_drops_the_speed_it_does_not_need(auto_speed_model):
+    model, _ = auto_speed_model
+    assert (model.speed_, model.output_lags_, model.input_lags_) == (None, 0, 1)
+    assert model.feature_names_[0] == ["y", "u0", "u0_lag1"]
+    # pandas shows the option None as missing
+    assert set(model.orders_["speed"].dropna()) == {"derived"}
+    assert model.orders_["speed"].isna().sum() == len(model.orders_) // 2
+    assert model.get_params()["speed"] == "auto"
+
+
+def test_a_chosen_speed_survives_a_model_file(auto_speed_model, tmp_path):
+    from skgp_ehsi import load_model, save_model
+
+    model, u = auto_speed_model
+    save_model(model, tmp_path / "model.json")
+    loaded = load_model(tmp_path / "model.json")
+    assert loaded.speed_ is None and loaded.get_params()["speed"] == "auto"
+    np.testing.assert_array_equal(loaded.predict(u[:, None]), model.predict(u[:, None]))
+
+
+def test_speed_auto_with_fixed_lags_still_chooses_the_speed():
+    u, y = _first_order(200)
+    model = GPSystemIdentifier(speed="auto", output_lags=0, input_lags=1, target="output",
+                               population_size=20, generations=1, random_state=0)
+    model.fit(u[:, None], y)
+    assert model.speed_ is None and len(model.orders_) == 2
+
+
+def test_a_set_speed_is_reported_as_set():
+    u, y = _second_order(100)
+    model = GPSystemIdentifier(speed="derived", output_lags=1, input_lags=0,
+                               population_size=20, generations=1, random_state=0)
+    model.fit(u[:, None], y)
+    assert (model.speed_, model.orders_) == ("derived", None)

@@ -262,6 +262,24 @@ def test_identifier_file_with_a_bad_band_is_refused(identifier_model):
         from_json(text)
 
 
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda p: p["settings"].update(speed=None), "speed 'derived' contradicts its setting"),
+    (lambda p: p["model"].update(speed="filtered"), "speed 'filtered' is not"),
+], ids=["contradiction", "unknown"])
+def test_identifier_file_with_a_bad_speed_is_refused(identifier_model, edit, message):
+    with pytest.raises(ModelFileError, match=message):
+        from_json(_resigned(to_json(identifier_model[0]), edit))
+
+
+def test_identifier_file_without_its_speed_takes_the_setting(identifier_model):
+    # Files written before speed="auto" existed record no speed of their own.
+    model, records = identifier_model
+    loaded = from_json(_resigned(to_json(model), lambda p: p["model"].pop("speed")))
+    assert loaded.speed_ == model.speed_ == "derived"
+    record = records["validation_1"].iloc[:100]
+    np.testing.assert_array_equal(loaded.predict(record), model.predict(record))
+
+
 def test_other_estimators_are_refused_with_their_name():
     from sklearn.linear_model import LinearRegression
 
