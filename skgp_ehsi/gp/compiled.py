@@ -53,8 +53,32 @@ def compilable(function_set: FunctionSet) -> bool:
                for p in function_set.primitives)
 
 
+# Opcode table per function set, by identity; a fit holds one or two, so the cache stays small.
+_TABLES: dict[int, tuple[FunctionSet, np.ndarray]] = {}
+_MAX_TABLES = 64
+
+
 def _opcode_table(function_set: FunctionSet) -> np.ndarray:
-    return np.array([_OPCODES[p.name] for p in function_set.primitives], dtype=np.int64)
+    """The compiled opcode of each of ``function_set``'s primitives, by its code."""
+    entry = _TABLES.get(id(function_set))
+    if entry is None or entry[0] is not function_set:
+        if not compilable(function_set):
+            raise ValueError("The compiled engine evaluates built-in primitives only; "
+                             "this function set has a custom one.")
+        if len(_TABLES) >= _MAX_TABLES:
+            _TABLES.clear()
+        entry = (function_set,
+                 np.array([_OPCODES[p.name] for p in function_set.primitives], dtype=np.int64))
+        _TABLES[id(function_set)] = entry
+    return entry[1]
+
+
+def _operations(program: Program) -> np.ndarray:
+    """One program's node codes as compiled opcodes (leaves keep their codes)."""
+    codes = program.codes.astype(np.int64)
+    functions = codes >= 0
+    codes[functions] = _opcode_table(program.function_set)[codes[functions]]
+    return codes
 
 
 _KERNEL = None
@@ -92,7 +116,6 @@ class CompiledEvaluator:
         if not is_available():
             raise ImportError("The compiled engine needs numba (the optional 'fast' extra).")
         self.rows = np.ascontiguousarray(np.asarray(rows, dtype=np.float64))
-        self._tables: dict = {}
         self._stack = np.empty((0, _LANES))
 
     def outputs_into(self, programs: Sequence[Program], out: np.ndarray) -> np.ndarray:
@@ -123,25 +146,15 @@ class CompiledEvaluator:
         sets = {id(p.function_set): p.function_set for p in programs}
         functions = codes >= 0
         if len(sets) == 1:  # the usual case: one population, one library
-            table = self._table(next(iter(sets.values())))
+            table = _opcode_table(next(iter(sets.values())))
             ops = np.where(functions, table[np.where(functions, codes, 0)], codes)
         else:
             ops = codes.copy()
             for program, start in zip(programs, starts.tolist(), strict=False):
                 block = ops[start:start + program.size]
                 mask = block >= 0
-                block[mask] = self._table(program.function_set)[block[mask]]
+                block[mask] = _opcode_table(program.function_set)[block[mask]]
         return ops, constants, starts
-
-    def _table(self, function_set: FunctionSet) -> np.ndarray:
-        table = self._tables.get(id(function_set))
-        if table is None or table[0] is not function_set:
-            if not compilable(function_set):
-                raise ValueError("The compiled engine evaluates built-in primitives only; "
-                                 "this function set has a custom one.")
-            table = (function_set, _opcode_table(function_set))
-            self._tables[id(function_set)] = table
-        return table[1]
 
 
 def simulate_segments(program: Program, intercept: float, slope: float, data: Any,
@@ -151,8 +164,7 @@ def simulate_segments(program: Program, intercept: float, slope: float, data: An
     filter must be :func:`~skgp_ehsi.dynamics.derivative.speed_step`'s recursion,
     ``alpha * v + (1 - alpha) * ((new - old) / dt)``)."""
     layout = data.layout
-    evaluator = CompiledEvaluator(np.empty((layout.n_features, 1)))
-    ops, constants, _ = evaluator._encode([program])
+    ops, constants = _operations(program), program.constants
     horizon, n_segments = data.active.shape
     outputs = np.full((horizon, n_segments), np.nan)
     diverged_at = np.full(n_segments, -1, dtype=np.int64)
@@ -160,7 +172,7 @@ def simulate_segments(program: Program, intercept: float, slope: float, data: An
     finished = _kernels()[1](
         ops, constants, program.size, float(intercept), float(slope), data.exogenous,
         data.y0, data.y_lags, data.derivatives0, data.active, data.lower, data.upper,
-        np.asarray(layout._input_slots, dtype=np.int64), int(layout._lag_slot),
+        layout._input_slots, int(layout._lag_slot),
         int(layout.n_features), bool(layout.increment), float(layout.sampling_period),
         float(layout.alpha), bool(stop_on_divergence), bool(hold_at_band), outputs, diverged_at,
         stack)

@@ -87,12 +87,12 @@ class SimulationLayout:
     def max_lag(self) -> int:
         return max(self.output_lags, self.input_lags)
 
-    @property
+    @functools.cached_property  # read by every stepping-loop call, thousands of times a fit
     def _input_slots(self) -> np.ndarray:
         current = 1 + self.n_derivatives + np.arange(self.n_inputs)
         first_lag = 1 + self.n_derivatives + self.n_inputs + self.output_lags
         lagged = first_lag + np.arange(self.n_inputs * self.input_lags)
-        return np.concatenate([current, lagged])
+        return np.concatenate([current, lagged]).astype(np.int64)
 
     @property
     def _lag_slot(self) -> int:
