@@ -63,11 +63,12 @@ ARX_ORDERS = {"hydraulic_actuator": (3, 3), "ball_beam": None, "dryer": (8, 10),
 DIVERGED_RANGES = 100.0
 # "default": the estimator's defaults (models linear in evolved terms, "auto" lags, free-run
 # refinement, the compiled engine where numba is installed). "single_tree": the defaults of
-# earlier versions (one tree, no lags, no refinement), on the compiled engine. "speed_auto" and
-# "one_standard_error": the defaults with that one parameter changed.
+# earlier versions (one tree, no lags, no refinement), on the compiled engine. The others: the
+# defaults with one parameter set (so that a row's label stays true when a default changes).
 SETTINGS = {
     "default": {},
     "speed_auto": {"speed": "auto"},
+    "lowest_error": {"selection_rule": "lowest_error"},
     "one_standard_error": {"selection_rule": "one_standard_error"},
     "single_tree": {"engine": "compiled", "output_lags": 0, "input_lags": 0, "max_terms": 1,
                     "refine_by_free_run": False},
