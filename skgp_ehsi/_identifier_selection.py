@@ -1,10 +1,12 @@
 """The identifier's reported model: Pareto candidates refined by output error, ranked by free run.
 
-After evolution, the lowest-loss programs of the merged Pareto front are each made into a whole
-model (scaling folded in, simplified; for term models, terms that do not earn their place
-pruned by :func:`~skgp_ehsi.gp.terms.prune_terms`), refined by their free-run error over the
-estimation records (:func:`~skgp_ehsi.gp.output_error.refine_by_simulation`), and ranked by
-free-run error: on the held-out tail of every record when ``validation_fraction`` is set
+After evolution, the lowest-loss programs of the merged Pareto front (and, for term models, the
+model linear in the regressors, so that an evolved model is reported only where it beats it)
+are each made into a whole model (scaling folded in, simplified; for term models, terms that do
+not earn their place pruned by :func:`~skgp_ehsi.gp.terms.prune_terms`), refined by their
+free-run error over the estimation records
+(:func:`~skgp_ehsi.gp.output_error.refine_by_simulation`), and ranked by free-run error: on
+the held-out tail of every record when ``validation_fraction`` is set
 (the evolution and the refinement never see it; the winner is then refined once more on the
 whole records), otherwise on the records themselves. The rule is the lowest error, or the
 one-standard-error rule (:func:`~skgp_ehsi.gp.holdout.select_order`: the smallest candidate

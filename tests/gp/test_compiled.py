@@ -183,6 +183,23 @@ def test_scores_agree_and_custom_primitives_stay_with_numpy():
 
 
 @pytest.mark.needs_numba
+def test_the_opcode_tables_follow_each_function_set_and_refuse_a_custom_one():
+    # Kept per function set object: two sets that order the same primitives differently must
+    # each get their own table, and a custom primitive is refused by name, not miscompiled.
+    X = _inputs(50)
+    forward = FunctionSet.from_names(["add", "mul", "tanh"])
+    backward = FunctionSet.from_names(["tanh", "mul", "add"])
+    engine = compiled.CompiledEvaluator(feature_rows(X))
+    for function_set in (forward, backward, forward):
+        program = parse("tanh(x0) * x1 + x2", NAMES, function_set)
+        np.testing.assert_allclose(engine.output(program),  # tanh within 2 ulp of numpy's
+                                   np.tanh(X[:, 0]) * X[:, 1] + X[:, 2], rtol=1e-12)
+    mixed = FunctionSet((*forward.primitives, make_function(lambda a: a * a * a, "cube", 1)))
+    with pytest.raises(ValueError, match="built-in primitives only"):
+        engine.output(parse("cube(x0)", NAMES, mixed))
+
+
+@pytest.mark.needs_numba
 def test_a_compiled_fit_is_reproducible_for_any_n_jobs(monkeypatch):
     from skgp_ehsi.gp import parallel
 
