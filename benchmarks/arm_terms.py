@@ -24,6 +24,7 @@ for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import datetime  # noqa: E402
 import platform  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -71,7 +72,8 @@ def main(argv=None) -> list[dict]:
 
     seeds = [int(s) for s in args.seeds.split(",")]
     rows = Parallel(n_jobs=2)(delayed(fit_and_simulate)(seed) for seed in seeds)
-    command = ("python -m benchmarks.arm_terms " + " ".join(argv or [])).strip()
+    command = ("python -m benchmarks.arm_terms "
+               + " ".join(sys.argv[1:] if argv is None else argv)).strip()
     lines = [
         "# The bundled arm, term models without the geometry term",
         "",

@@ -37,6 +37,7 @@ import argparse  # noqa: E402
 import datetime  # noqa: E402
 import json  # noqa: E402
 import platform  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -302,7 +303,8 @@ def main(argv=None) -> pd.DataFrame:
     frame["order"] = frame["record"].map(records.index)
     frame = frame.sort_values("order", kind="stable").drop(columns="order")
     table = summary(frame)
-    command = "python -m benchmarks.measured " + " ".join(argv or [])
+    # From the shell argv is None: the command line is then sys.argv's.
+    command = "python -m benchmarks.measured " + " ".join(sys.argv[1:] if argv is None else argv)
     output = Path(args.output)
     output.parent.mkdir(parents=True, exist_ok=True)
     output.write_text(markdown(frame, table, command.strip()))

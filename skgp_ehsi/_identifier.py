@@ -120,13 +120,13 @@ class GPSystemIdentifier(LinearModelsMixin, RegressorMixin, BaseEstimator):
         Hold out this last share of every record: evolution and refinement see only the
         rest, the candidates are ranked by their free-run error on the held-out tails, and
         the winner is refined once more on the whole records (with ``refine_by_free_run``).
-    selection_rule : {"lowest_error", "one_standard_error"}, default="lowest_error"
+    selection_rule : {"one_standard_error", "lowest_error"}, default="one_standard_error"
         How the ranked candidates (with ``refine_by_free_run`` or ``validation_fraction``)
-        are compared: the lowest free-run error, or the smallest candidate whose free-run
-        RMS is within one standard error of the best (the standard error from five
-        contiguous blocks of the ranking samples; see :mod:`skgp_ehsi.gp.holdout`). Stable
-        candidates come first either way. The default was not changed by a measurement: the
-        rule is there to try, ``benchmarks/measured.py`` has not compared the two yet.
+        are compared: the smallest candidate whose free-run RMS is within one standard error
+        of the best (the standard error from five contiguous blocks of the ranking samples;
+        see :mod:`skgp_ehsi.gp.holdout`), or the lowest free-run error. Stable candidates
+        come first either way. The default was chosen by ``python -m benchmarks.measured``
+        on six measured records: its median validation error was lower or equal on all six.
     inputs : list of str or None, default=None
         Input columns (commands, measured disturbances) of DataFrame records; None means
         ``["command"]``. With ``fit(X, y)`` every column of ``X`` is an input.
@@ -276,7 +276,7 @@ engine, random_state, verbose
         one_step_weight=0.0,
         refine_by_free_run=True,
         validation_fraction=None,
-        selection_rule="lowest_error",
+        selection_rule="one_standard_error",
         inputs=None,
         outputs=None,
         speed_columns=None,
