@@ -422,13 +422,15 @@ engine, random_state, verbose
         self._band = (-PREDICT_BOUND_FACTOR * scale, PREDICT_BOUND_FACTOR * scale)
         self.programs_, self.expressions_, self.histories_, self.feature_names_ = [], [], [], []
         self.candidates_ = []
+        baseline = self._baseline(config, layout)
         for o, (names, trajectories) in enumerate(zip(all_names, per_output, strict=True)):
             held_out = None
             if self.validation_fraction is not None:
                 trajectories, held_out = split_tails(trajectories, self.validation_fraction,
                                                      self.max_lag_)
-            states = self._evolve(config, layout, trajectories, names, int(seeds[o]))
-            self._keep(states, names, config, layout, trajectories, held_out, int(seeds[o]))
+            states = self._evolve(config, layout, trajectories, names, baseline, int(seeds[o]))
+            self._keep(states, names, config, layout, trajectories, held_out, baseline,
+                       int(seeds[o]))
         self.program_, self.expression_ = self.programs_[0], self.expressions_[0]
         self.history_ = self.histories_[0]
         return self
@@ -471,6 +473,7 @@ engine, random_state, verbose
                 if self.validation_fraction is not None:  # the held-out tails stay unseen
                     trajectories = split_tails(trajectories, self.validation_fraction, 0)[0]
                 structures[speed] = (partial(self._layout, speed=speed), trajectories)
+            # Every speed option holds the same outputs, so any of them gives the band.
             band = output_band(trajectories, self.divergence_margin)
             speed, p, q, table = choose_structure(structures, band, fixed_output, fixed_input)
             chosen.append((speed, p, q))
@@ -514,11 +517,10 @@ engine, random_state, verbose
             return [outputs] if isinstance(outputs, str) else list(outputs)
         return ["y"] if self.n_outputs_ == 1 else [f"y{o}" for o in range(self.n_outputs_)]
 
-    def _evolve(self, config, layout, trajectories, names, seed):
+    def _evolve(self, config, layout, trajectories, names, baseline, seed):
         data = one_step_data(trajectories, layout)
         seeds = parse_seed_programs(self.seed_programs, names, config.function_set,
                                     config.max_depth, config.max_size)
-        baseline = self._baseline(config, layout)
         if baseline is not None:  # prior knowledge: the model linear in the regressors
             seeds.append(baseline)
         with progress_reporter(self.verbose, self.n_runs, config.generations) as report:
@@ -535,7 +537,8 @@ engine, random_state, verbose
                 switch_generation=self.switch_generation, fitness_name=self.fitness, **common,
             )
 
-    def _keep(self, states, names, config, layout, trajectories, held_out, seed) -> None:
+    def _keep(self, states, names, config, layout, trajectories, held_out, baseline,
+              seed) -> None:
         state = states[best_run(states)]
         front = merged_front(states)
         if front:
@@ -551,7 +554,7 @@ engine, random_state, verbose
                 front, trajectories, held_out, layout, max_terms=config.max_terms,
                 refine=self.refine_by_free_run, divergence_margin=self.divergence_margin,
                 engine=config.engine, random_state=np.random.default_rng(seed),
-                selection_rule=self.selection_rule, baseline=self._baseline(config, layout),
+                selection_rule=self.selection_rule, baseline=baseline,
             )
             program, candidates = choice.program, pd.DataFrame(choice.rows)
         else:

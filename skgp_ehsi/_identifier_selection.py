@@ -88,7 +88,7 @@ def choose_model(
     divergence_margin: float,
     engine: str,
     random_state: np.random.Generator,
-    selection_rule: str = "lowest_error",
+    selection_rule: str,
     baseline: Program | None = None,
 ) -> Choice:
     """The candidate chosen by ``selection_rule`` (see the module docstring).

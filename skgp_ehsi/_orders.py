@@ -5,7 +5,8 @@ For every structure tried (a speed option and a pair of lags), a model linear in
 identifier's own regressors (the output, its derivatives, the inputs and the lags, with an
 intercept, by least squares) is fitted on the first half of every estimation record and
 simulated in free run on the second half, and the other way round. The score is the mean of the
-two RMS errors (a diverged run scores infinity). The structure kept is the smallest (fewest
+two RMS errors (a diverged run, or a structure with fewer than ``ROWS_PER_PARAMETER`` rows
+per parameter in a half, scores infinity). The structure kept is the smallest (fewest
 regressors of the output and its lags, derivatives included, plus input lags; then, at equal
 count, the one with the derived speed, whose linear span is the same as one more output lag;
 then fewest output lags) whose score is within ``ORDER_TOLERANCE`` of the best (plus a
@@ -27,10 +28,14 @@ from .gp.program import Program
 from .gp.simulation import SimulationLayout, Trajectory, make_simulation_data, one_step_data
 from .gp.terms import linear_program, weigh_terms
 
-__all__ = ["MAX_AUTO_LAG", "ORDER_TOLERANCE", "choose_structure"]
+__all__ = ["MAX_AUTO_LAG", "ORDER_TOLERANCE", "ROWS_PER_PARAMETER", "choose_structure"]
 
 #: The grid: 0 .. MAX_AUTO_LAG lags of the output and of every input.
 MAX_AUTO_LAG = 8
+#: A structure is scored only where each half holds at least this many one-step rows per
+#: parameter of its linear model (the regressors and the intercept): with fewer, least squares
+#: fits the noise of the half (on 50 samples of 10 inputs, lags 8 and 7 make 90 regressors).
+ROWS_PER_PARAMETER = 2
 #: Orders within this relative margin of the best score count as equally good.
 ORDER_TOLERANCE = 0.05
 
@@ -39,8 +44,10 @@ _LINEAR = FunctionSet.from_names(["add", "mul"])
 
 def _fit_linear(layout: SimulationLayout, fitted: Sequence[Trajectory]) -> Program | None:
     """The model linear in the layout's regressors, by one-step least squares; None if a
-    regressor is not finite."""
+    regressor is not finite or the rows are too few for its parameters."""
     data = one_step_data(fitted, layout)
+    if data.rows.shape[1] < ROWS_PER_PARAMETER * (layout.n_features + 1):
+        return None
     weighed = weigh_terms(linear_program(_LINEAR, layout.n_features), layout.n_features,
                           basis_evaluator(data.rows, "numpy"), data.y, data.sample_weight)
     return None if weighed is None else weighed[0]

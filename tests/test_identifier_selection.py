@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from skgp_ehsi import GPSystemIdentifier
-from skgp_ehsi._identifier_selection import choose_model, split_tails
+from skgp_ehsi._identifier_selection import SELECTION_RULES, choose_model, split_tails
 from skgp_ehsi.gp.parse import parse
 from skgp_ehsi.gp.primitives import FunctionSet
 from skgp_ehsi.gp.simulation import SimulationLayout, Trajectory
@@ -39,7 +39,8 @@ def test_a_tail_too_short_for_the_lags_is_refused(record):
         split_tails([_trajectory(u, y)], 0.01, max_lag=3)
 
 
-def test_a_diverging_candidate_loses_to_a_stable_one_whatever_its_fitness(record):
+@pytest.mark.parametrize("rule", SELECTION_RULES)
+def test_a_diverging_candidate_loses_to_a_stable_one_whatever_its_fitness(record, rule):
     u, y = record(240)
     heads, tails = split_tails([_trajectory(u, y)], 0.25, max_lag=0)
     layout = SimulationLayout(n_inputs=1, increment=False)
@@ -47,7 +48,7 @@ def test_a_diverging_candidate_loses_to_a_stable_one_whatever_its_fitness(record
              for text, loss in (("1.2 * x0 + x1", 0.1), ("0.8 * x0 + 0.2 * tanh(1.5 * x1)", 0.5))]
     choice = choose_model(front, heads, tails, layout, max_terms=1, refine=True,
                           divergence_margin=1.0, engine="numpy",
-                          random_state=np.random.default_rng(0))
+                          random_state=np.random.default_rng(0), selection_rule=rule)
     assert [row["stable"] for row in choice.rows] == [False, True]
     assert [row["chosen"] for row in choice.rows] == [False, True]
     constants = np.sort(choice.program.constants[choice.program.codes == -1])
@@ -106,14 +107,16 @@ def test_the_one_standard_error_rule_takes_the_smaller_of_two_close_candidates(
     assert choice.program.size == rows[chosen]["size"]
 
 
+@pytest.mark.parametrize("rule", SELECTION_RULES)
 def test_the_linear_baseline_is_ranked_with_the_candidates_and_wins_over_a_wrong_one(
-        first_order_plant):
+        first_order_plant, rule):
     _, heads, tails = _noisy_front(first_order_plant)
     # An even function of the input cannot follow the odd tanh(2 u); the linear model can.
     wrong = [(parse("0.5 * x0 + 0.3 * tanh(x1 * x1)", ["x0", "x1"], FS), 0.1, 0.0, 1.0)]
     choice = choose_model(wrong, heads, tails, SimulationLayout(n_inputs=1, increment=False),
                           max_terms=8, refine=True, divergence_margin=1.0, engine="numpy",
-                          random_state=np.random.default_rng(0), baseline=linear_program(FS, 2))
+                          random_state=np.random.default_rng(0), baseline=linear_program(FS, 2),
+                          selection_rule=rule)
     rows = choice.rows
     assert [row["front_index"] for row in rows] == [0, -1]
     assert rows[1]["held_out_sse"] < rows[0]["held_out_sse"]

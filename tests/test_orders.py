@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from skgp_ehsi import GPSystemIdentifier
-from skgp_ehsi._orders import MAX_AUTO_LAG, choose_structure
+from skgp_ehsi._orders import MAX_AUTO_LAG, ROWS_PER_PARAMETER, choose_structure
 from skgp_ehsi.dynamics import speed_step
 from skgp_ehsi.gp.simulation import SimulationLayout, Trajectory, output_band
 
@@ -162,3 +162,22 @@ def test_a_set_speed_is_reported_as_set():
                                population_size=20, generations=1, random_state=0)
     model.fit(u[:, None], y)
     assert (model.speed_, model.orders_) == ("derived", None)
+
+
+def test_a_structure_with_too_few_rows_per_parameter_is_not_scored():
+    # 40 samples: halves of 20, 20 - 9 = 11 one-step rows at 8 lags, for 19 parameters.
+    u, y = _second_order(n=40)
+    record = [Trajectory(y, np.zeros((0, y.size)), u[None, :])]
+    chosen_lags = _choose(record)
+    table = chosen_lags[2]
+    scores = {(row["output_lags"], row["input_lags"]): row["free_run_rms"] for row in table}
+    rows_of_a_half = 20 - 1  # lags 0: one row per sample but the last
+    for (p, q), score in scores.items():
+        rows = rows_of_a_half - max(p, q)
+        parameters = 1 + (p + 1) + (q + 1)
+        if rows < ROWS_PER_PARAMETER * parameters:
+            assert np.isinf(score), (p, q, score)
+    # At the limit (16 rows, 8 parameters) a structure is still scored; one lag more is not
+    # (a linear fit on so little data can also diverge, so finite is not asserted elsewhere).
+    assert np.isfinite(scores[2, 3]) and np.isinf(scores[3, 3])
+    assert chosen_lags[:2] == (1, 2)
