@@ -7,6 +7,8 @@ constants below are frozen into the machine code; numba recompiles when this fil
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -200,3 +202,154 @@ def simulate_segments(ops, constants, size, intercept, slope, exogenous, y0, y_l
             y[s] = following[s]
             outputs[j, s] = following[s] if alive[s] else np.nan
     return True
+
+
+# -- interval bounds (skgp_ehsi.gp.intervals.output_bounds, compiled) --------------------------
+# The C library's sqrt, log, exp and tanh, as Python's math module calls them. Python's
+# min(a, b) is a unless b < a, and max(a, b) is a unless b > a: with a NaN the
+# argument order decides, so the helpers below keep it, and the bounds agree bit for bit.
+
+
+@njit(inline="always")
+def _min(a, b):  # pragma: no cover - compiled
+    return b if b < a else a
+
+
+@njit(inline="always")
+def _max(a, b):  # pragma: no cover - compiled
+    return b if b > a else a
+
+
+@njit(inline="always")
+def _product_bounds(a0, a1, b0, b1):  # pragma: no cover - compiled
+    p0, p1, p2, p3 = a0 * b0, a0 * b1, a1 * b0, a1 * b1
+    low = _min(_min(_min(p0, p1), p2), p3)
+    high = _max(_max(_max(p0, p1), p2), p3)
+    if np.isnan(low) or np.isnan(high):
+        return -np.inf, np.inf
+    return low, high
+
+
+@njit(inline="always")
+def _magnitude_bounds(low, high):  # pragma: no cover - compiled
+    if low <= 0.0 <= high:
+        return 0.0, _max(-low, high)
+    return _min(abs(low), abs(high)), _max(abs(low), abs(high))
+
+
+@njit(inline="always")
+def _quotient_bounds(a0, a1, low, high):  # pragma: no cover - compiled
+    if high < PROTECTION_THRESHOLD and low > -PROTECTION_THRESHOLD:
+        return 1.0, 1.0
+    if low <= 0.0 <= high:
+        return -np.inf, np.inf
+    q0, q1 = _product_bounds(a0, a1, 1.0 / high, 1.0 / low)
+    if low < PROTECTION_THRESHOLD and high > -PROTECTION_THRESHOLD:
+        return _min(q0, 1.0), _max(q1, 1.0)
+    return q0, q1
+
+
+@njit(inline="always")
+def _checked(low, high):  # pragma: no cover - compiled
+    if np.isnan(low) or np.isnan(high):
+        return -np.inf, np.inf
+    return low, high
+
+
+@njit(inline="always")
+def _same_subtrees(ops, constants, a_start, a_end, b_start, b_end):  # pragma: no cover
+    if a_end - a_start != b_end - b_start:
+        return False
+    for k in range(a_end - a_start):
+        if ops[a_start + k] != ops[b_start + k]:
+            return False
+        if constants[a_start + k] != constants[b_start + k]:
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def interval_bounds(ops, constants, lows, highs):  # pragma: no cover - compiled
+    """``(low, high)`` of one program's output on the box, by the rules of gp.intervals."""
+    n = ops.size
+    low_stack, high_stack = np.empty(n), np.empty(n)
+    starts, ends = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+    top = 0
+    for i in range(n - 1, -1, -1):
+        op = ops[i]
+        if op < 0:
+            if op == -1:
+                low, high = constants[i], constants[i]
+            else:
+                low, high = lows[-op - 2], highs[-op - 2]
+            low_stack[top], high_stack[top] = low, high
+            starts[top], ends[top] = i, i + 1
+            top += 1
+            continue
+        a = top - 1  # the first argument is on top
+        a0, a1 = low_stack[a], high_stack[a]
+        finite = np.isfinite(a0) and np.isfinite(a1)
+        if op <= _DIV:
+            b = top - 2
+            b0, b1 = low_stack[b], high_stack[b]
+            end = ends[b]
+            top -= 2
+            if not (finite and np.isfinite(b0) and np.isfinite(b1)):
+                low, high = -np.inf, np.inf
+            elif op != _ADD and _same_subtrees(ops, constants, starts[a], ends[a], starts[b],
+                                               ends[b]):
+                if op == _SUB:
+                    low, high = 0.0, 0.0
+                elif op == _DIV:
+                    low, high = 1.0, 1.0
+                elif a0 <= 0.0 <= a1:
+                    low, high = 0.0, _max(a0 * a0, a1 * a1)
+                else:
+                    low, high = _checked(_min(a0 * a0, a1 * a1), _max(a0 * a0, a1 * a1))
+            elif op == _ADD:
+                low, high = _checked(a0 + b0, a1 + b1)
+            elif op == _SUB:
+                low, high = _checked(a0 - b1, a1 - b0)
+            elif op == _MUL:
+                low, high = _product_bounds(a0, a1, b0, b1)
+            else:
+                low, high = _quotient_bounds(a0, a1, b0, b1)
+        else:
+            end = ends[a]
+            top -= 1
+            if not finite:
+                low, high = -np.inf, np.inf
+            elif op == _INV:
+                low, high = _quotient_bounds(1.0, 1.0, a0, a1)
+            elif op == _NEG:
+                low, high = -a1, -a0
+            elif op == _SQUARE:
+                if a0 <= 0.0 <= a1:
+                    low, high = 0.0, _max(a0 * a0, a1 * a1)
+                else:
+                    low, high = _checked(_min(a0 * a0, a1 * a1), _max(a0 * a0, a1 * a1))
+            elif op == _SQRT:
+                m0, m1 = _magnitude_bounds(a0, a1)
+                low, high = math.sqrt(m0), math.sqrt(m1)
+            elif op == _LOG:
+                m0, m1 = _magnitude_bounds(a0, a1)
+                if m0 <= 0.0:
+                    low, high = -np.inf, np.inf
+                elif m1 < PROTECTION_THRESHOLD:
+                    low, high = 0.0, 0.0
+                else:
+                    low, high = math.log(_max(m0, PROTECTION_THRESHOLD)), math.log(m1)
+                    if m0 < PROTECTION_THRESHOLD:
+                        low, high = _min(low, 0.0), _max(high, 0.0)
+            elif op == _EXP:
+                low, high = _checked(math.exp(_min(a0, EXP_CLIP)), math.exp(_min(a1, EXP_CLIP)))
+            elif _SIN <= op <= _COS:
+                low, high = -1.0, 1.0
+            elif op == _TANH:
+                low, high = _checked(math.tanh(a0), math.tanh(a1))
+            else:
+                low, high = _magnitude_bounds(a0, a1)
+        low_stack[top], high_stack[top] = low, high
+        starts[top], ends[top] = i, end
+        top += 1
+    return low_stack[0], high_stack[0]

@@ -28,7 +28,8 @@ import numpy as np
 from .primitives import BUILTIN_PRIMITIVES, FunctionSet
 from .program import Program
 
-__all__ = ["CompiledEvaluator", "compilable", "is_available", "simulate_segments"]
+__all__ = ["CompiledEvaluator", "compilable", "is_available", "output_bounds",
+           "simulate_segments"]
 
 # Operation codes of the compiled interpreter; leaves are CONSTANT (-1) and features -(i + 2),
 # as in a program's own codes.
@@ -90,7 +91,8 @@ def _kernels():
     if _KERNEL is None:
         from . import _kernels
 
-        _KERNEL = (_kernels.evaluate_block, _kernels.simulate_segments)
+        _KERNEL = (_kernels.evaluate_block, _kernels.simulate_segments,
+                   _kernels.interval_bounds)
     return _KERNEL
 
 
@@ -177,3 +179,13 @@ def simulate_segments(program: Program, intercept: float, slope: float, data: An
         float(layout.alpha), bool(stop_on_divergence), bool(hold_at_band), outputs, diverged_at,
         stack)
     return (outputs, diverged_at) if finished else None
+
+
+def output_bounds(program: Program, lows: np.ndarray, highs: np.ndarray) -> tuple[float, float]:
+    """:func:`skgp_ehsi.gp.intervals.output_bounds` in one compiled call, the same bounds bit
+    for bit (the same IEEE operations, the C library's functions as Python's ``math`` calls
+    them); the program's function set must be :func:`compilable`."""
+    low, high = _kernels()[2](_operations(program), program.constants,
+                              np.asarray(lows, dtype=np.float64),
+                              np.asarray(highs, dtype=np.float64))
+    return float(low), float(high)

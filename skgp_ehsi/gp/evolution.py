@@ -252,7 +252,7 @@ def _initial_state(
 
 
 def _input_box(config: EvolutionConfig, data: FitData) -> InputBox | None:
-    return InputBox.of_rows(data.rows) if config.singularity_check else None
+    return InputBox.of_rows(data.rows, config.engine) if config.singularity_check else None
 
 
 def _breed(state: RunState, config: EvolutionConfig) -> np.ndarray:

@@ -198,9 +198,18 @@ def _rules(function_set) -> tuple[list[str], list]:
     return [p.name for p in primitives], rules
 
 
-def is_bounded(program: Program, lows: np.ndarray, highs: np.ndarray) -> bool:
+def is_bounded(program: Program, lows: np.ndarray, highs: np.ndarray,
+               engine: str = "numpy") -> bool:
     """False if interval arithmetic finds a pole or an overflow on the box; True otherwise
-    (also when a custom primitive leaves the bounds unknown)."""
+    (also when a custom primitive leaves the bounds unknown). ``engine="compiled"`` computes
+    the same bounds in one compiled call (:func:`skgp_ehsi.gp.compiled.output_bounds`) where
+    the function set allows it."""
+    if engine == "compiled":
+        from . import compiled
+
+        if compiled.compilable(program.function_set):
+            low, high = compiled.output_bounds(program, lows, highs)
+            return math.isfinite(low) and math.isfinite(high)
     bounds = output_bounds(program, lows, highs)
     return bounds is None or (math.isfinite(bounds[0]) and math.isfinite(bounds[1]))
 

@@ -18,18 +18,20 @@ _ADMITTED_CACHE_SIZE = 10_000
 @dataclass(frozen=True, eq=False)
 class InputBox:
     """The range of every input seen in training; a program is admissible if interval
-    arithmetic bounds its output on the box (:func:`~skgp_ehsi.gp.intervals.is_bounded`)."""
+    arithmetic bounds its output on the box (:func:`~skgp_ehsi.gp.intervals.is_bounded`,
+    compiled with ``engine="compiled"``: the same answer, faster)."""
 
     lows: np.ndarray
     highs: np.ndarray
+    engine: str = "numpy"
 
     @classmethod
-    def of_rows(cls, rows: np.ndarray) -> InputBox:
+    def of_rows(cls, rows: np.ndarray, engine: str = "numpy") -> InputBox:
         """The box of feature rows (n_features, n_samples)."""
-        return cls(np.min(rows, axis=1), np.max(rows, axis=1))
+        return cls(np.min(rows, axis=1), np.max(rows, axis=1), engine)
 
     def admits(self, program: Program) -> bool:
-        return is_bounded(program, self.lows, self.highs)
+        return is_bounded(program, self.lows, self.highs, self.engine)
 
 
 class ParetoArchive:

@@ -276,3 +276,48 @@ def test_the_compiled_simulation_steps_as_the_numpy_one(output_lags, input_lags,
             np.testing.assert_array_equal(value[1], reference[1])  # the same divergences
             np.testing.assert_array_equal(value[0], reference[0])
     assert compared > 30 and diverged > 0 and held > 0, (compared, diverged, held)
+
+
+def _same_bounds(program, lows, highs):
+    from skgp_ehsi.gp.intervals import output_bounds
+
+    reference = output_bounds(program, lows, highs)
+    value = compiled.output_bounds(program, lows, highs)
+    # Bit for bit, infinities and signed zeros included.
+    assert np.array_equal(np.array(value), np.array(reference)), (str(program), value,
+                                                                  reference)
+    assert np.array_equal(np.signbit(value), np.signbit(reference)), str(program)
+    return reference
+
+
+@pytest.mark.needs_numba
+@pytest.mark.parametrize("seed", range(20))
+def test_compiled_interval_bounds_are_the_pythons_bit_for_bit(seed):
+    rng = np.random.default_rng(seed)
+    # Boxes of every kind: wide, narrow, through zero, inside the protected band, huge.
+    centres = rng.choice([0.0, 1e-7, 2.0, -3.0, 1e150], size=3)
+    widths = rng.choice([0.0, 1e-8, 0.5, 4.0, 1e200], size=3)
+    lows, highs = centres - widths, centres + widths
+    unbounded = 0
+    for _ in range(50):
+        program = random_tree(rng, int(rng.integers(1, 8)), "grow", ALL,
+                              TerminalSpec(3, (-3.0, 3.0)))
+        if rng.random() < 0.3:  # x * x, x - x, x / x of one subtree: the same-argument rules
+            name = rng.choice(["mul", "sub", "div", "add"])
+            program = parse(f"{name}({program}, {program})", ["x0", "x1", "x2"], ALL)
+        low, high = _same_bounds(program, lows, highs)
+        unbounded += not (np.isfinite(low) and np.isfinite(high))
+    assert unbounded < 50  # the boxes do not leave every program unbounded
+
+
+@pytest.mark.needs_numba
+def test_compiled_interval_bounds_at_the_edges_of_every_primitive():
+    edges = [0.0, -0.0, 1e-7, -1e-7, 1e-6, -1e-6, 49.9, 50.0, 710.0, -710.0, 1e300, -1e300,
+             5e-324, 3.0, -3.0]
+    for primitive in BUILTIN_PRIMITIVES.values():
+        text = f"{primitive.name}(x0, x1)" if primitive.arity == 2 else f"{primitive.name}(x0)"
+        program = parse(text, ["x0", "x1"], ALL)
+        for low in edges:
+            for high in edges:
+                if low <= high:
+                    _same_bounds(program, np.array([low, -high]), np.array([high, -low]))
