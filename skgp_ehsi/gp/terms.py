@@ -144,25 +144,31 @@ def weighted_program(
     """
     function_set = program.function_set
     add, mul = function_set.code("add"), function_set.code("mul")
-    pieces = [
-        ([mul, CONSTANT, *program.codes[s:e]], [0.0, float(w), *program.constants[s:e]])
-        for (s, e), w in zip(bases, weights, strict=True) if w != 0.0
-    ]
+    pieces = [(s, e, float(w)) for (s, e), w in zip(bases, weights, strict=True) if w != 0.0]
+    if not pieces:
+        return Program([CONSTANT], [float(intercept)], function_set, validate=False)
+    # The prefix encoding as chunks, joined once: [add, left..., right...] for each sum.
+    code_chunks: list = []
+    constant_chunks: list = []
+    if intercept != 0.0:
+        code_chunks.append((add, CONSTANT))
+        constant_chunks.append((0.0, float(intercept)))
 
     def balanced(items):
         if len(items) == 1:
-            return items[0]
+            start, end, weight = items[0]
+            code_chunks.extend(((mul, CONSTANT), program.codes[start:end]))
+            constant_chunks.extend(((0.0, weight), program.constants[start:end]))
+            return
+        code_chunks.append((add,))
+        constant_chunks.append((0.0,))
         half = len(items) // 2
-        (left_codes, left_constants), (right_codes, right_constants) = (
-            balanced(items[:half]), balanced(items[half:]))
-        return [add, *left_codes, *right_codes], [0.0, *left_constants, *right_constants]
+        balanced(items[:half])
+        balanced(items[half:])
 
-    if not pieces:
-        return Program([CONSTANT], [float(intercept)], function_set, validate=False)
-    codes, constants = balanced(pieces)
-    if intercept != 0.0:
-        codes, constants = [add, CONSTANT, *codes], [0.0, float(intercept), *constants]
-    return Program(np.array(codes, dtype=np.int32), np.array(constants, dtype=np.float64),
+    balanced(pieces)
+    return Program(np.concatenate(code_chunks).astype(np.int32, copy=False),
+                   np.concatenate(constant_chunks).astype(np.float64, copy=False),
                    function_set, validate=False)
 
 
@@ -179,6 +185,11 @@ def linear_program(function_set: FunctionSet, n_features: int) -> Program:
     codes = [add] * (n_features - 1) + [-2 - i for i in range(n_features)]
     return Program(np.array(codes, dtype=np.int32), np.zeros(len(codes)), function_set,
                    validate=False)
+
+
+def _basis_programs(program: Program, bases: Sequence[tuple[int, int]]) -> list[Program]:
+    return [Program(program.codes[s:e], program.constants[s:e], program.function_set,
+                    validate=False) for s, e in bases]
 
 
 def weigh_terms(
@@ -205,7 +216,7 @@ def weigh_terms(
                             for s, e in bases])
     if inner.size and np.max(np.abs(inner)) > MAX_CONSTANT * data_scale(basis_outputs, y):
         return None
-    outputs = basis_outputs([program.subtree(s) for s, _ in bases])
+    outputs = basis_outputs(_basis_programs(program, bases))
     if not np.all(np.isfinite(outputs)):
         return None
     with np.errstate(all="ignore"):
@@ -237,7 +248,7 @@ def prune_terms(
     bases = term_bases(program, max_terms)
     if len(bases) < 2:
         return program
-    outputs = basis_outputs([program.subtree(s) for s, _ in bases])
+    outputs = basis_outputs(_basis_programs(program, bases))
     if not np.all(np.isfinite(outputs)):
         return program
     mean_y = np.sum(sample_weight * y) / np.sum(sample_weight)
