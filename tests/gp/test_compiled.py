@@ -321,3 +321,21 @@ def test_compiled_interval_bounds_at_the_edges_of_every_primitive():
             for high in edges:
                 if low <= high:
                     _same_bounds(program, np.array([low, -high]), np.array([high, -low]))
+
+
+@pytest.mark.needs_numba
+def test_the_compiled_input_box_admits_what_the_numpy_one_admits():
+    from skgp_ehsi.gp.pareto import InputBox
+
+    rows = np.array([[-1.0, 2.0], [0.5, 3.0]])
+    boxes = {engine: InputBox.of_rows(rows, engine) for engine in ("numpy", "compiled")}
+    cube = make_function(lambda a: a * a * a, "cube", 1)
+    mixed = FunctionSet((*ALL.primitives, cube))
+    texts = ["x1 / x0", "x0 / x1", "log(x0)", "log(x1) + tanh(x0 * 1e300 * 1e300)",
+             "x0 / x0", "cube(x1 / x0)"]  # the last: a custom primitive, bounds unknown
+    for text in texts:
+        program = parse(text, ["x0", "x1"], mixed)
+        admitted = {engine: box.admits(program) for engine, box in boxes.items()}
+        assert admitted["numpy"] == admitted["compiled"], text
+    assert [boxes["compiled"].admits(parse(t, ["x0", "x1"], mixed)) for t in texts] == [
+        False, True, False, False, True, True]
