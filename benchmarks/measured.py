@@ -74,6 +74,7 @@ SETTINGS = {
     # Inner constants left to evolution and the free-run refinement (the term weights are
     # still least squares): the one-step Levenberg-Marquardt fits are a quarter of a fit's time.
     "no_constant_fit": {"const_optimization_share": 0.0},
+    "half_constant_fit": {"const_optimization_share": 0.05},
     "single_tree": {"engine": "compiled", "output_lags": 0, "input_lags": 0, "max_terms": 1,
                     "refine_by_free_run": False},
 }
