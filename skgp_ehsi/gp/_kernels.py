@@ -231,6 +231,13 @@ def _product_bounds(a0, a1, b0, b1):  # pragma: no cover - compiled
 
 
 @njit(inline="always")
+def _square_bounds(low, high):  # pragma: no cover - compiled
+    if low <= 0.0 <= high:
+        return 0.0, _max(low * low, high * high)
+    return _checked(_min(low * low, high * high), _max(low * low, high * high))
+
+
+@njit(inline="always")
 def _magnitude_bounds(low, high):  # pragma: no cover - compiled
     if low <= 0.0 <= high:
         return 0.0, _max(-low, high)
@@ -302,10 +309,8 @@ def interval_bounds(ops, constants, lows, highs):  # pragma: no cover - compiled
                     low, high = 0.0, 0.0
                 elif op == _DIV:
                     low, high = 1.0, 1.0
-                elif a0 <= 0.0 <= a1:
-                    low, high = 0.0, _max(a0 * a0, a1 * a1)
-                else:
-                    low, high = _checked(_min(a0 * a0, a1 * a1), _max(a0 * a0, a1 * a1))
+                else:  # a * a
+                    low, high = _square_bounds(a0, a1)
             elif op == _ADD:
                 low, high = _checked(a0 + b0, a1 + b1)
             elif op == _SUB:
@@ -324,10 +329,7 @@ def interval_bounds(ops, constants, lows, highs):  # pragma: no cover - compiled
             elif op == _NEG:
                 low, high = -a1, -a0
             elif op == _SQUARE:
-                if a0 <= 0.0 <= a1:
-                    low, high = 0.0, _max(a0 * a0, a1 * a1)
-                else:
-                    low, high = _checked(_min(a0 * a0, a1 * a1), _max(a0 * a0, a1 * a1))
+                low, high = _square_bounds(a0, a1)
             elif op == _SQRT:
                 m0, m1 = _magnitude_bounds(a0, a1)
                 low, high = math.sqrt(m0), math.sqrt(m1)
