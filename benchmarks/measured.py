@@ -14,6 +14,11 @@ Methods:
   free-run check inside the estimation part (fit on one half, free run on the other, both ways).
 - **FROLS** polynomial NARX (sysidentpy), at the orders the data README reports for it (chosen
   there by the same check); skipped when sysidentpy is missing.
+- **gplearn NARX**, **pyoperon NARX**: each tool's ``SymbolicRegressor`` fitted by the
+  one-step error on the ARX regressors (the output and input lags above), with skgp_ehsi's
+  default population (500), generations (50) and functions (add, sub, mul, div, tanh), on one
+  core (``benchmarks.tools``), over ``--seeds``; then run free like the others. ``--peers``
+  names them; a tool that is not installed is skipped.
 - **skgp_ehsi** :class:`~skgp_ehsi.GPSystemIdentifier` at the settings named by ``--settings``
   (the keys of ``SETTINGS``), over ``--seeds``.
 
@@ -22,6 +27,7 @@ diverged (its RMS is ``inf``). Usage::
 
     python -m benchmarks.measured                       # every record, seeds 0-4
     python -m benchmarks.measured --records dryer --seeds 0,1 --settings default
+    python -m benchmarks.measured --settings "" --output benchmarks/results/measured_peers.md
 
 It writes ``benchmarks/results/measured.md`` and ``.json``.
 """
@@ -37,6 +43,7 @@ import argparse  # noqa: E402
 import datetime  # noqa: E402
 import json  # noqa: E402
 import platform  # noqa: E402
+import shlex  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
@@ -62,6 +69,11 @@ FROLS_ORDERS = {
 ARX_ORDERS = {"hydraulic_actuator": (3, 3), "ball_beam": None, "dryer": (8, 10),
               "flutter": (1, 4), "gas_furnace": (2, 3), "coupled_drives": (6, 1)}
 DIVERGED_RANGES = 100.0
+# The one-step NARX peers: the skgp_ehsi defaults' population, generations and functions; the
+# regressors are the ARX ones (x0..x{na-1} the output lags, then the input lags).
+PEER_TOOLS = ("gplearn", "pyoperon")
+PEER_POPULATION, PEER_GENERATIONS = 500, 50
+PEER_FUNCTIONS = ("add", "sub", "mul", "div", "tanh")
 # "default": the estimator's defaults (models linear in evolved terms, "auto" lags, free-run
 # refinement, the compiled engine where numba is installed). "single_tree": the defaults of
 # earlier versions (one tree, no lags, no refinement), on the compiled engine. The others: the
@@ -117,18 +129,24 @@ def arx_fit(u, y, na, nb):
     return np.linalg.lstsq(matrix, target, rcond=None)[0]
 
 
-def arx_simulate(theta, na, nb, u, y_initial, bound):
-    """Free run over ``u`` from the measured ``y_initial`` (its last ``max(na, nb)`` values)."""
+def narx_simulate(step, na, nb, u, y_initial, bound):
+    """Free run over ``u`` from the measured ``y_initial`` (its last ``max(na, nb)`` values):
+    ``step(regressors)`` maps ``y[k-1], .., y[k-na], u[k-1], .., u[k-nb]`` to ``y[k]``."""
     lag = max(na, nb)
     y = np.empty(len(u))
     y[:lag] = y_initial[-lag:]
     for k in range(lag, len(u)):
-        value = theta[0] + theta[1:na + 1] @ y[k - na:k][::-1] + theta[na + 1:] @ u[k - nb:k][::-1]
+        value = step(np.concatenate([y[k - na:k][::-1], u[k - nb:k][::-1]]))
         y[k] = value if abs(value) < bound else np.nan
         if not np.isfinite(y[k]):
             y[k:] = np.nan
             break
     return y
+
+
+def arx_simulate(theta, na, nb, u, y_initial, bound):
+    """Free run of the ARX parameters ``theta`` (constant first), as :func:`narx_simulate`."""
+    return narx_simulate(lambda row: theta[0] + theta[1:] @ row, na, nb, u, y_initial, bound)
 
 
 def _blocked_check(u, y, simulate_after_fit, lag):
@@ -157,19 +175,55 @@ def _arx_orders(u, y, bound):
     return best[1:]
 
 
-def arx(name, parts):
-    u, y = parts["u_est"], parts["y_est"]
-    bound = 1e6 * max(1.0, np.max(np.abs(y)))
-    na, nb = ARX_ORDERS[name] or _arx_orders(u, y, bound)
-    started = time.process_time()
-    theta = arx_fit(u, y, na, nb)
-    seconds = time.process_time() - started
+def _free_run_from_estimation_end(step, na, nb, parts, bound):
     lag = max(na, nb)
+    u, y = parts["u_est"], parts["y_est"]
     u_run = np.concatenate([u[-lag:], parts["u_val"]])
     with np.errstate(all="ignore"):
-        simulated = arx_simulate(theta, na, nb, u_run, y[-lag:], bound)[lag:]
-    return {"method": "ARX", "seed": "-", "rms": rms(parts["y_val"], simulated, (y.min(), y.max())),
+        simulated = narx_simulate(step, na, nb, u_run, y[-lag:], bound)[lag:]
+    return rms(parts["y_val"], simulated, (y.min(), y.max()))
+
+
+def _orders(name, parts):
+    """The ARX orders of ``name`` and the divergence bound of its free runs."""
+    u, y = parts["u_est"], parts["y_est"]
+    bound = 1e6 * max(1.0, np.max(np.abs(y)))
+    return (*(ARX_ORDERS[name] or _arx_orders(u, y, bound)), bound)
+
+
+def arx(name, parts):
+    na, nb, bound = _orders(name, parts)
+    started = time.process_time()
+    theta = arx_fit(parts["u_est"], parts["y_est"], na, nb)
+    seconds = time.process_time() - started
+    return {"method": "ARX", "seed": "-",
+            "rms": _free_run_from_estimation_end(lambda row: theta[0] + theta[1:] @ row,
+                                                 na, nb, parts, bound),
             "seconds": seconds, "model": f"na={na}, nb={nb}"}
+
+
+# -- one-step symbolic-regression NARX (gplearn, pyoperon) ---------------------------------------
+
+def narx_peer(name, parts, tool, seed):
+    """``tool`` (gplearn or pyoperon, through ``benchmarks.tools``) fitted by one-step error on
+    the ARX regressors of ``name``, then run free like every other method."""
+    from .tools import fit
+
+    na, nb, bound = _orders(name, parts)
+    matrix, target = _arx_matrix(parts["u_est"], parts["y_est"], na, nb)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        # Copies: pyoperon 0.6.2's least squares rejects a view into y (a TypeError).
+        fitted = fit(tool, matrix[:, 1:].copy(), target.copy(), population=PEER_POPULATION,
+                     generations=PEER_GENERATIONS, functions=PEER_FUNCTIONS, seed=seed)
+
+        def step(row):
+            return float(fitted.predict(row[None, :])[0])
+
+        error = _free_run_from_estimation_end(step, na, nb, parts, bound)
+    return {"method": f"{tool} NARX", "seed": seed, "rms": error,
+            "seconds": fitted.cpu_seconds,
+            "model": f"na={na}, nb={nb}: {fitted.expression}"}
 
 
 # -- FROLS -------------------------------------------------------------------------------------
@@ -231,7 +285,7 @@ def _versions() -> str:
     from importlib.metadata import PackageNotFoundError, version
 
     found = []
-    for name in ("numpy", "scikit-learn", "numba", "sysidentpy"):
+    for name in ("numpy", "scikit-learn", "numba", "sysidentpy", "gplearn", "pyoperon"):
         try:
             found.append(f"{name} {version(name)}")
         except PackageNotFoundError:
@@ -282,6 +336,8 @@ def main(argv=None) -> pd.DataFrame:
     parser.add_argument("--records", default=",".join(RECORDS))
     parser.add_argument("--seeds", default="0,1,2,3,4")
     parser.add_argument("--settings", default="default,single_tree")
+    parser.add_argument("--peers", default=",".join(PEER_TOOLS),
+                        help="one-step NARX peers, run where installed ('' for none)")
     parser.add_argument("--n-jobs", type=int, default=2, help="fits run side by side")
     parser.add_argument("--output", default=str(RESULTS / "measured.md"))
     args = parser.parse_args(argv)
@@ -289,9 +345,12 @@ def main(argv=None) -> pd.DataFrame:
         raise SystemExit(f"the measured records are not here: {DATA} is missing.")
     from joblib import Parallel, delayed
 
+    from .tools import available
+
     records = args.records.split(",")
     seeds = [int(s) for s in args.seeds.split(",")]
-    settings = args.settings.split(",")
+    settings = [name for name in args.settings.split(",") if name]
+    peers = [tool for tool in args.peers.split(",") if tool and available().get(tool)]
     rows = []
     for name in records:
         parts = load(name)
@@ -299,16 +358,18 @@ def main(argv=None) -> pd.DataFrame:
         result = frols(name, parts)
         if result is not None:
             rows.append({"record": name, **result})
-    jobs = [(name, setting, seed) for name in records for setting in settings for seed in seeds]
-    fitted = Parallel(n_jobs=args.n_jobs)(
-        delayed(skgp)(load(name), setting, seed) for name, setting, seed in jobs)
-    rows += [{"record": name, **row} for (name, _, _), row in zip(jobs, fitted, strict=True)]
+    jobs = [(name, delayed(skgp)(load(name), setting, seed))
+            for name in records for setting in settings for seed in seeds]
+    jobs += [(name, delayed(narx_peer)(name, load(name), tool, seed))
+             for name in records for tool in peers for seed in seeds]
+    fitted = Parallel(n_jobs=args.n_jobs)(job for _, job in jobs)
+    rows += [{"record": name, **row} for (name, _), row in zip(jobs, fitted, strict=True)]
     frame = pd.DataFrame(rows)
     frame["order"] = frame["record"].map(records.index)
     frame = frame.sort_values("order", kind="stable").drop(columns="order")
     table = summary(frame)
     # From the shell argv is None: the command line is then sys.argv's.
-    command = "python -m benchmarks.measured " + " ".join(sys.argv[1:] if argv is None else argv)
+    command = "python -m benchmarks.measured " + shlex.join(sys.argv[1:] if argv is None else argv)
     output = Path(args.output)
     output.parent.mkdir(parents=True, exist_ok=True)
     output.write_text(markdown(frame, table, command.strip()))

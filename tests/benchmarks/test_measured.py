@@ -38,3 +38,20 @@ def test_a_run_leaving_the_range_counts_as_diverged():
     assert measured.rms(measured_y, measured_y + 0.1, (0.0, 1.0)) == pytest.approx(0.1)
     assert measured.rms(measured_y, np.array([0.0, 1.0, 500.0]), (0.0, 1.0)) == np.inf
     assert measured.rms(measured_y, np.array([0.0, np.nan, 0.5]), (0.0, 1.0)) == np.inf
+
+
+def test_a_narx_peer_is_fitted_on_the_arx_regressors_and_run_free(monkeypatch):
+    """A stand-in tool that fits least squares on what it is given reproduces the plant."""
+    from benchmarks import tools
+
+    def least_squares_tool(tool, X, y, **settings):
+        matrix = np.column_stack([np.ones(len(y)), X])
+        theta = np.linalg.lstsq(matrix, y, rcond=None)[0]
+        return tools.Fitted(tool, None, lambda rows: theta[0] + rows @ theta[1:], 0.0, 0.0,
+                            0, 0, 0.0, X.shape[1] + 1, "linear")
+
+    monkeypatch.setattr(tools, "fit", least_squares_tool)
+    monkeypatch.setitem(measured.ARX_ORDERS, "made_here", (1, 2))
+    result = measured.narx_peer("made_here", _arx_record(), "stand_in", seed=0)
+    assert result["rms"] < 1e-10 and result["method"] == "stand_in NARX"
+    assert result["model"] == "na=1, nb=2: linear"
