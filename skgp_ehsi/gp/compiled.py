@@ -28,7 +28,7 @@ import numpy as np
 from .primitives import BUILTIN_PRIMITIVES, FunctionSet
 from .program import Program
 
-__all__ = ["CompiledEvaluator", "compilable", "is_available", "output_bounds",
+__all__ = ["CompiledEvaluator", "CompiledTape", "compilable", "is_available", "output_bounds",
            "simulate_segments"]
 
 # Operation codes of the compiled interpreter; leaves are CONSTANT (-1) and features -(i + 2),
@@ -94,6 +94,20 @@ def _kernels():
         _KERNEL = (_kernels.evaluate_block, _kernels.simulate_segments,
                    _kernels.interval_bounds)
     return _KERNEL
+
+
+_TAPE_KERNEL = None
+
+
+def _tape_kernels():
+    """The compiled forward and reverse passes of :class:`CompiledTape`."""
+    global _TAPE_KERNEL
+    if _TAPE_KERNEL is None:
+        from . import _tape_kernels
+
+        _TAPE_KERNEL = (_tape_kernels.tape_structure, _tape_kernels.tape_forward,
+                        _tape_kernels.tape_jacobian, _tape_kernels.levenberg_marquardt)
+    return _TAPE_KERNEL
 
 
 def _kernel():
@@ -189,3 +203,68 @@ def output_bounds(program: Program, lows: np.ndarray, highs: np.ndarray) -> tupl
                               np.asarray(lows, dtype=np.float64),
                               np.asarray(highs, dtype=np.float64))
     return float(low), float(high)
+
+
+class CompiledTape:
+    """:class:`~skgp_ehsi.gp.evaluate.Tape` in compiled loops: a program's node values on
+    fixed rows, recomputed only where they depend on a constant, and their derivatives in
+    the constants by one reverse pass. The same interface (``forward``, ``jacobian``,
+    ``analytic``); ``tanh`` is the compiled engine's, so the values are those of
+    :class:`CompiledEvaluator`. The program's function set must be :func:`compilable`.
+
+    Parameters
+    ----------
+    program : Program
+    rows : ndarray of shape (n_features, n_samples)
+    """
+
+    analytic = True
+
+    def __init__(self, program: Program, rows: np.ndarray):
+        structure, forward, self._reverse, self._fit = _tape_kernels()
+        self._forward = forward
+        self._ops = _operations(program)
+        self._constants = program.constants.astype(np.float64)
+        n = program.size
+        self._children = np.empty((n, 2), dtype=np.int64)
+        self._depends = np.empty(n, dtype=np.bool_)
+        structure(self._ops, self._children, self._depends)
+        self._positions = np.flatnonzero(self._ops == -1)
+        self._constant_rows = np.full(n, -1, dtype=np.int64)
+        self._constant_rows[self._positions] = np.arange(self._positions.size)
+        self._rows = np.ascontiguousarray(rows, dtype=np.float64)
+        self.n_samples = self._rows.shape[1]
+        self._values = np.empty((n, self.n_samples))
+        self._adjoint = np.empty((n, self.n_samples))
+        forward(self._ops, self._constants, self._children, self._depends, True, self._rows,
+                self._values)
+
+    def forward(self, constants: np.ndarray) -> np.ndarray:
+        """The output with ``constants`` (prefix order) in place; the array is the tape's own
+        and the next call overwrites it."""
+        self._constants[self._positions] = constants
+        self._forward(self._ops, self._constants, self._children, self._depends, False,
+                      self._rows, self._values)
+        return self._values[0]
+
+    def jacobian(self) -> np.ndarray:
+        """``d output / d constant`` at the last :meth:`forward`, shape (n_constants,
+        n_samples)."""
+        rows = np.empty((self._positions.size, self.n_samples))
+        self._reverse(self._ops, self._children, self._depends, self._constant_rows,
+                      self._values, self._adjoint, rows)
+        return rows
+
+    def fit(self, y: np.ndarray, root_w: np.ndarray, start: np.ndarray,
+            use_linear_scaling: bool, max_nfev: int, initial_damping: float,
+            relative_tolerance: float) -> np.ndarray:
+        """:func:`skgp_ehsi.gp.constants.levenberg_marquardt` on ``sqrt(w) (a + b f - y)`` in
+        one compiled call: ``theta`` is ``(a, b, constants...)`` with linear scaling, else the
+        constants. Returns the best ``theta`` visited."""
+        return self._fit(self._ops, self._constants, self._children, self._depends,
+                         self._constant_rows, self._positions, self._rows,
+                         np.ascontiguousarray(y, dtype=np.float64),
+                         np.ascontiguousarray(root_w, dtype=np.float64),
+                         np.asarray(start, dtype=np.float64), 2 if use_linear_scaling else 0,
+                         int(max_nfev), float(initial_damping), float(relative_tolerance),
+                         self._values, self._adjoint)

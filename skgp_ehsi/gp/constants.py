@@ -7,7 +7,8 @@ pass whatever the number of constants) or, for custom primitives without a deriv
 forward differences. It is computed only at accepted steps: a rejected trial costs one forward
 pass. The fit works on at most ``MAX_FIT_SAMPLES`` evenly strided samples. Least squares is the
 local search whatever the fitness metric; the caller keeps the result only if the metric's loss
-on all samples improves.
+on all samples improves. With ``engine="compiled"`` the same solver, step for step, runs on
+:class:`~skgp_ehsi.gp.compiled.CompiledTape` in one numba call (its sums in another order).
 
 Why not ``scipy.optimize.least_squares``: its MINPACK ``lm`` path returned different constants
 for identical inputs depending on what the process had run before (seen on ill-conditioned
@@ -22,6 +23,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .compiled import CompiledTape, compilable
 from .evaluate import Evaluator, Tape
 from .program import CONSTANT, Program
 
@@ -114,6 +116,7 @@ def optimize_constants(
     slope: float,
     use_linear_scaling: bool,
     max_nfev: int,
+    engine: str = "numpy",
 ) -> tuple[Program, float, float] | None:
     """Fitted ``(program, intercept, slope)``, or None if the program has no constants.
 
@@ -131,6 +134,9 @@ def optimize_constants(
         Fit ``a + b f`` rather than ``f``.
     max_nfev : int
         Budget of residual evaluations.
+    engine : {"numpy", "compiled"}
+        Which tape computes the outputs and the Jacobian: :class:`~skgp_ehsi.gp.evaluate.Tape`
+        or, for programs of built-in primitives, :class:`~skgp_ehsi.gp.compiled.CompiledTape`.
 
     Returns
     -------
@@ -141,10 +147,34 @@ def optimize_constants(
     subset = fit_rows(y.size)
     # Plain contiguous copies (np.asarray drops joblib's np.memmap subclass, slow per call).
     y, sample_weight = np.asarray(y)[subset], np.asarray(sample_weight)[subset]
-    tape = Tape(program, Evaluator(np.ascontiguousarray(np.asarray(rows)[:, subset])))
-    n_samples = y.size
+    rows = np.ascontiguousarray(np.asarray(rows)[:, subset])
     root_w = np.sqrt(sample_weight)
     start_constants = program.constants[program.codes == CONSTANT]
+    start = (
+        np.concatenate([[intercept, slope], start_constants])
+        if use_linear_scaling
+        else start_constants.copy()
+    )
+    if engine == "compiled" and compilable(program.function_set):
+        theta = CompiledTape(program, rows).fit(
+            y, root_w, start, use_linear_scaling, max_nfev, _INITIAL_DAMPING,
+            _RELATIVE_TOLERANCE)
+    else:
+        theta = _fit_on_tape(Tape(program, Evaluator(rows)), y, root_w, start,
+                             use_linear_scaling, max_nfev)
+    if use_linear_scaling:
+        a, b, constants = theta[0], theta[1], theta[2:]
+    else:
+        a, b, constants = 0.0, 1.0, theta
+    if not np.all(np.isfinite(theta)):
+        return None
+    return program.with_constants(constants), float(a), float(b)
+
+
+def _fit_on_tape(tape: Tape, y: np.ndarray, root_w: np.ndarray, start: np.ndarray,
+                 use_linear_scaling: bool, max_nfev: int) -> np.ndarray:
+    """:func:`levenberg_marquardt` on the residual of the numpy tape's program."""
+    n_samples = y.size
     last: dict = {}
 
     def split(theta):
@@ -191,14 +221,5 @@ def optimize_constants(
             return J
         return np.where(np.isfinite(J), J, 0.0)
 
-    start = (
-        np.concatenate([[intercept, slope], start_constants])
-        if use_linear_scaling
-        else start_constants.copy()
-    )
     with np.errstate(all="ignore"):
-        theta = levenberg_marquardt(residual, jacobian, start, max_nfev)
-    a, b, constants = split(theta)
-    if not np.all(np.isfinite(theta)):
-        return None
-    return program.with_constants(constants), float(a), float(b)
+        return levenberg_marquardt(residual, jacobian, start, max_nfev)

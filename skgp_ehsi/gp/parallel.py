@@ -69,7 +69,7 @@ def refit_constants(
     intercept, slope = start
     fitted = optimize_constants(
         program, data.rows, data.y, data.sample_weight, intercept, slope,
-        settings.linear_scaling, settings.max_nfev,
+        settings.linear_scaling, settings.max_nfev, settings.engine,
     )
     return None if fitted is None else fitted[0]
 

@@ -15,13 +15,13 @@ import pytest
 
 from skgp_ehsi import GPRegressor, make_function
 from skgp_ehsi.gp import compiled
-from skgp_ehsi.gp.evaluate import Evaluator, feature_rows
+from skgp_ehsi.gp.evaluate import Evaluator, Tape, feature_rows
 from skgp_ehsi.gp.fitness import BUILTIN_METRICS
 from skgp_ehsi.gp.init import TerminalSpec, random_tree
 from skgp_ehsi.gp.parallel import FitData, ScoreSettings, score_batch
 from skgp_ehsi.gp.parse import parse
 from skgp_ehsi.gp.primitives import BUILTIN_PRIMITIVES, FunctionSet
-from skgp_ehsi.gp.program import Program
+from skgp_ehsi.gp.program import CONSTANT, Program
 
 ALL = FunctionSet(tuple(BUILTIN_PRIMITIVES.values()))
 NAMES = ["x0", "x1", "x2"]
@@ -339,3 +339,115 @@ def test_the_compiled_input_box_admits_what_the_numpy_one_admits():
         assert admitted["numpy"] == admitted["compiled"], text
     assert [boxes["compiled"].admits(parse(t, ["x0", "x1"], mixed)) for t in texts] == [
         False, True, False, False, True, True]
+
+
+ALGEBRAIC = FunctionSet(tuple(BUILTIN_PRIMITIVES[name] for name in (
+    "add", "sub", "mul", "div", "inv", "neg", "square", "sqrt", "abs")))
+
+
+def _tapes(program, rows, rng):
+    """The numpy and the compiled tape, both moved to the same nudged constants."""
+    constants = program.constants[program.codes == CONSTANT]
+    constants = constants * (1 + 0.1 * rng.standard_normal(constants.size))
+    with np.errstate(all="ignore"):
+        numpy_tape, compiled_tape = Tape(program, Evaluator(rows)), compiled.CompiledTape(
+            program, rows)
+        reference = np.broadcast_to(numpy_tape.forward(constants), (rows.shape[1],))
+        value = compiled_tape.forward(constants).copy()
+        return (reference, value, numpy_tape.jacobian(), compiled_tape.jacobian(),
+                program.with_constants(constants))
+
+
+@pytest.mark.needs_numba
+@pytest.mark.parametrize("seed", range(20))
+def test_the_compiled_tape_is_the_numpy_one_bit_for_bit_without_transcendentals(seed):
+    """IEEE arithmetic and the protected rules, at the edges of _inputs: the same bits."""
+    rng = np.random.default_rng(seed)
+    rows = feature_rows(_inputs(seed=seed))
+    for _ in range(25):
+        program = random_tree(rng, int(rng.integers(2, 8)), "grow", ALGEBRAIC,
+                              TerminalSpec(3, (-3.0, 3.0)))
+        reference, value, numpy_rows, compiled_rows, _ = _tapes(program, rows, rng)
+        assert np.array_equal(reference, value, equal_nan=True)
+        assert np.array_equal(numpy_rows, compiled_rows, equal_nan=True)
+
+
+@pytest.mark.needs_numba
+@pytest.mark.parametrize("seed", range(20))
+@pytest.mark.parametrize("edges", [False, True])
+def test_the_compiled_tape_evaluates_as_the_compiled_engine_and_differentiates_as_numpy(
+        seed, edges):
+    """Every primitive: the outputs are the compiled evaluator's bits; the derivatives agree
+    with the numpy tape's on which are finite and within 1e-9 relative, or 1e-12 of their row's
+    largest where a saturated tanh (1 - tanh(x)^2 near 0) amplifies its last bits. Measured on
+    seeds 0-39 here: no program outside these bounds."""
+    rng = np.random.default_rng(seed)
+    rows = feature_rows(_inputs(seed=seed) if edges else rng.uniform(-3, 3, (300, 3)))
+    for _ in range(25):
+        program = random_tree(rng, int(rng.integers(2, 8)), "grow", ALL,
+                              TerminalSpec(3, (-3.0, 3.0)))
+        _, value, numpy_rows, compiled_rows, moved = _tapes(program, rows, rng)
+        evaluated = compiled.CompiledEvaluator(rows).output(moved)
+        assert np.array_equal(value, evaluated, equal_nan=True)
+        finite = np.isfinite(numpy_rows)
+        assert np.array_equal(finite, np.isfinite(compiled_rows))
+        scale = np.max(np.where(finite, np.abs(numpy_rows), 0.0), axis=1, keepdims=True)
+        with np.errstate(invalid="ignore"):
+            close = (np.abs(numpy_rows - compiled_rows)
+                     <= 1e-9 * np.abs(numpy_rows) + 1e-12 * scale)
+        assert close[finite].all(), program.to_infix(NAMES)
+
+
+class _TapeView:
+    """The compiled tape's passes behind the numpy tape's interface."""
+
+    analytic = True
+
+    def __init__(self, tape):
+        self.forward, self.jacobian = tape.forward, tape.jacobian
+
+
+def _sse(program, rows, y, theta, scaling):
+    a, b, constants = (*theta[:2], theta[2:]) if scaling else (0.0, 1.0, theta)
+    return np.sum((a + b * compiled.CompiledTape(program, rows).forward(constants) - y) ** 2)
+
+
+@pytest.mark.needs_numba
+def test_the_compiled_constant_fit_follows_the_numpy_solver():
+    """The compiled Levenberg-Marquardt against the numpy one on the same (compiled) residual,
+    over 20 seeds x 25 random programs x with and without scaling, from constants 30 % off.
+    Their sums run in another order, so a step can be taken by one and refused by the other
+    on ill-conditioned programs: measured here, 696 of 704 fits give the same parameters within
+    1e-7, and the other eight (from starts whose cost is 3.7 to 3e34 times the fitted one)
+    costs within a factor 1.13 of each other; the bound here is 1.5."""
+    from skgp_ehsi.gp import constants
+
+    same = total = 0
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        rows = feature_rows(rng.uniform(-3, 3, (300, 3)))
+        for _ in range(25):
+            program = random_tree(rng, int(rng.integers(2, 8)), "grow", ALL,
+                                  TerminalSpec(3, (-3.0, 3.0)))
+            truth = compiled.CompiledEvaluator(rows).output(program)
+            if program.n_constants == 0 or not np.all(np.isfinite(truth)):
+                continue
+            y = truth + 0.01 * rng.standard_normal(truth.size)
+            off = program.constants[program.codes == CONSTANT] * (
+                1 + 0.3 * rng.standard_normal(program.n_constants))
+            for scaling in (True, False):
+                start = np.concatenate([[0.0, 1.0], off]) if scaling else off
+                with np.errstate(all="ignore"):
+                    reference = constants._fit_on_tape(
+                        _TapeView(compiled.CompiledTape(program, rows)), y, np.ones(y.size),
+                        start, scaling, 20)
+                    fitted = compiled.CompiledTape(program, rows).fit(
+                        y, np.ones(y.size), start, scaling, 20, constants._INITIAL_DAMPING,
+                        constants._RELATIVE_TOLERANCE)
+                    costs = [_sse(program, rows, y, theta, scaling)
+                             for theta in (reference, fitted, start)]
+                total += 1
+                same += np.allclose(reference, fitted, rtol=1e-7, atol=1e-9, equal_nan=True)
+                assert costs[1] <= costs[2] or not np.isfinite(costs[2])
+                assert costs[1] <= 1.5 * costs[0] and costs[0] <= 1.5 * costs[1], costs
+    assert total == 704 and same >= 0.97 * total, (same, total)

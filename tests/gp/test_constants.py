@@ -9,14 +9,17 @@ from skgp_ehsi.gp.primitives import BUILTIN_PRIMITIVES, FunctionSet, make_functi
 ALL = FunctionSet(tuple(BUILTIN_PRIMITIVES.values()))
 
 
-def test_recovers_tiny_and_nonlinear_constants():
+@pytest.mark.parametrize(
+    "engine", ["numpy", pytest.param("compiled", marks=pytest.mark.needs_numba)])
+def test_recovers_tiny_and_nonlinear_constants(engine):
     # SYSID note 2: the command's coefficient can be a millionth of the output's range.
     rng = np.random.default_rng(0)
     X = rng.uniform(-1, 1, (200, 2))
     y = 2e-6 * X[:, 1] + np.tanh(3.0 * X[:, 0])
     start = parse("0.5 * x1 + tanh(1.0 * x0)", function_set=ALL)
     rows = feature_rows(X)
-    program, a, b = optimize_constants(start, rows, y, np.ones(200), 0.0, 1.0, True, 50)
+    program, a, b = optimize_constants(start, rows, y, np.ones(200), 0.0, 1.0, True, 50,
+                                       engine)
     fitted = a + b * evaluate(program, rows)
     assert np.max(np.abs(fitted - y)) < 1e-9
 
@@ -44,9 +47,10 @@ def test_custom_primitive_without_derivative_uses_finite_differences():
     X = rng.uniform(-2, 2, (100, 1))
     y = _softsign(2.5 * X[:, 0])
     start = parse("softsign(1.0 * x0)", function_set=fs)
-    program, _a, _b = optimize_constants(start, feature_rows(X), y, np.ones(100), 0.0, 1.0,
-                                       False, 50)
-    assert program.constants[program.codes == -1][0] == pytest.approx(2.5, rel=1e-4)
+    for engine in ("numpy", "compiled"):  # a custom primitive stays with the numpy tape
+        program, _a, _b = optimize_constants(start, feature_rows(X), y, np.ones(100), 0.0,
+                                           1.0, False, 50, engine)
+        assert program.constants[program.codes == -1][0] == pytest.approx(2.5, rel=1e-4)
 
 
 def test_no_constants_means_nothing_to_do():
