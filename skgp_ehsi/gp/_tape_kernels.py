@@ -6,6 +6,11 @@ Imported only by :mod:`~skgp_ehsi.gp.compiled`, and only when numba is installed
 operation codes and the protected rules are those of :mod:`~skgp_ehsi.gp._kernels`; the
 partial derivatives are those of :mod:`~skgp_ehsi.gp.primitives` (``_d_*``), each computed
 with the same operations in the same order.
+
+Numba's cache checks only this file's time stamp, while the machine code also holds
+``_kernels._tanh`` and the thresholds of ``primitives``: whoever changes those must touch
+this file too (the tests compare this tape's outputs with the compiled evaluator's, bit for
+bit, and catch a stale cache).
 """
 
 from __future__ import annotations
@@ -121,18 +126,19 @@ def tape_forward(ops, constants, children, depends, every_node, rows,
 
 @njit(inline="always")
 def _sign(x):  # pragma: no cover - compiled
-    """np.sign: NaN stays NaN."""
+    """np.sign: NaN stays NaN, and both zeros give +0.0."""
     if x > 0.0:
         return 1.0
     if x < 0.0:
         return -1.0
-    return x * 0.0
+    return x if x != x else 0.0
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def tape_jacobian(ops, children, depends, constant_rows, values, adjoint,
-                  out):  # pragma: no cover - compiled
-    """``d output / d constant`` into ``out`` (n_constants, n_samples), one reverse pass:
+def tape_jacobian(ops, children, depends, constant_rows, values, adjoint, out,
+                  first_row):  # pragma: no cover - compiled
+    """``d output / d constant`` into rows ``first_row..`` of ``out`` (one row per constant,
+    n_samples columns), one reverse pass:
     prefix order visits every parent before its children, and each node has one parent, so
     each adjoint is one product. ``adjoint`` (n, n_samples) is scratch."""
     m = values.shape[1]
@@ -145,7 +151,7 @@ def tape_jacobian(ops, children, depends, constant_rows, values, adjoint,
         if op == -1:
             row = constant_rows[i]
             for k in range(m):
-                out[row, k] = adjoint[i, k]
+                out[first_row + row, k] = adjoint[i, k]
             continue
         a, b = children[i, 0], children[i, 1]
         left = depends[a]
@@ -223,7 +229,7 @@ def _jacobian(ops, children, depends, constant_rows, root_w, theta, offset, valu
     """``dr/dtheta`` (one row per parameter) at the last forward pass; non-finite entries
     are zero, so that they stop those moves rather than poison the solve."""
     b = theta[1] if offset else 1.0
-    tape_jacobian(ops, children, depends, constant_rows, values, adjoint, J[offset:])
+    tape_jacobian(ops, children, depends, constant_rows, values, adjoint, J, offset)
     for k in range(root_w.size):
         if offset:
             J[0, k] = root_w[k]
@@ -239,8 +245,9 @@ def _jacobian(ops, children, depends, constant_rows, root_w, theta, offset, valu
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _solve(system, rhs, out):  # pragma: no cover - compiled
-    """``system @ out = rhs`` by Gaussian elimination with partial pivoting (as LAPACK's
-    gesv); False where a pivot is exactly zero (numpy's LinAlgError). Overwrites both."""
+    """``system @ out = rhs`` by Gaussian elimination with partial pivoting; False where a
+    pivot is exactly zero, the case in which numpy's solve raises LinAlgError (LAPACK's gesv
+    rounds differently, so near that case the two need not agree). Overwrites both."""
     p = rhs.size
     for col in range(p):
         pivot = col
@@ -303,14 +310,15 @@ def levenberg_marquardt(ops, constants, children, depends, constant_rows, positi
                         values, adjoint):  # pragma: no cover - compiled
     """:func:`skgp_ehsi.gp.constants.levenberg_marquardt` on the tape's residual, step for
     step (the same decisions; the sums in another order than numpy's, see :func:`_dot`).
-    Returns the best ``theta`` visited."""
+    ``values`` must hold a full forward pass of the program (any constants): only the nodes
+    that depend on a constant are recomputed. Returns the best ``theta`` visited; the tape is
+    left at the last trial."""
     p, m = start.size, y.size
     theta, trial = start.copy(), np.empty(p)
     r, trial_r = np.empty(m), np.empty(m)
     J = np.empty((p, m))
     normal, system = np.empty((p, p)), np.empty((p, p))
     gradient, rhs, step, scale = np.empty(p), np.empty(p), np.empty(p), np.empty(p)
-    tape_forward(ops, constants, children, depends, True, rows, values)
     cost = _residual(ops, constants, children, depends, positions, rows, y, root_w, theta,
                      offset, values, r)
     if not np.isfinite(cost):
@@ -323,7 +331,7 @@ def levenberg_marquardt(ops, constants, children, depends, constant_rows, positi
         if not fresh:
             _normal_equations(J, r, normal, gradient)
             for i in range(p):
-                scale[i] = normal[i, i] if normal[i, i] > 0 else 1.0
+                scale[i] = 1.0 if normal[i, i] <= 0 else normal[i, i]  # NaN stays
             fresh = True
         for i in range(p):
             for j in range(p):

@@ -252,7 +252,7 @@ class CompiledTape:
         n_samples)."""
         rows = np.empty((self._positions.size, self.n_samples))
         self._reverse(self._ops, self._children, self._depends, self._constant_rows,
-                      self._values, self._adjoint, rows)
+                      self._values, self._adjoint, rows, 0)
         return rows
 
     def fit(self, y: np.ndarray, root_w: np.ndarray, start: np.ndarray,
@@ -260,7 +260,8 @@ class CompiledTape:
             relative_tolerance: float) -> np.ndarray:
         """:func:`skgp_ehsi.gp.constants.levenberg_marquardt` on ``sqrt(w) (a + b f - y)`` in
         one compiled call: ``theta`` is ``(a, b, constants...)`` with linear scaling, else the
-        constants. Returns the best ``theta`` visited."""
+        constants. Returns the best ``theta`` visited; the tape is left at the last trial, so
+        call :meth:`forward` before reading it again."""
         return self._fit(self._ops, self._constants, self._children, self._depends,
                          self._constant_rows, self._positions, self._rows,
                          np.ascontiguousarray(y, dtype=np.float64),

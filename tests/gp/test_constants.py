@@ -92,3 +92,39 @@ def test_long_records_are_fitted_on_a_bounded_strided_subsample():
                                        feature_rows(X), y, np.ones(y.size), 0.0, 1.0, True, 30)
     assert program.constants[program.codes == -1][0] == pytest.approx(1.7, rel=1e-6)
     assert (a, b) == (pytest.approx(0.25, abs=1e-6), pytest.approx(1.0, rel=1e-6))
+
+
+@pytest.mark.needs_numba
+@pytest.mark.parametrize("n_samples", [300, 9000])  # 9000: fitted on a strided subsample
+@pytest.mark.parametrize("scaling", [True, False])
+def test_both_engines_fit_the_same_constants(n_samples, scaling):
+    rng = np.random.default_rng(5)
+    X = rng.uniform(-2, 2, (n_samples, 2))
+    y = 0.4 + 1.5 * np.tanh(0.8 * X[:, 0] - 0.3) * X[:, 1] / (2.0 + X[:, 0] * X[:, 0])
+    weights = rng.uniform(0.5, 2.0, n_samples)
+    start = parse("0.1 + 1.0 * tanh(1.0 * x0 - 0.1) * x1 / (1.5 + x0 * x0)", function_set=ALL)
+    fits = [optimize_constants(start, feature_rows(X), y, weights, 0.0, 1.0, scaling, 40,
+                               engine) for engine in ("numpy", "compiled")]
+    (numpy_program, *numpy_scaling), (compiled_program, *compiled_scaling) = fits
+    np.testing.assert_allclose(compiled_program.constants, numpy_program.constants, rtol=1e-9,
+                               atol=1e-12)
+    np.testing.assert_allclose(compiled_scaling, numpy_scaling, rtol=1e-9, atol=1e-12)
+    fitted = numpy_scaling[0] + numpy_scaling[1] * evaluate(numpy_program, feature_rows(X))
+    assert np.max(np.abs(fitted - y)) < 1e-8  # the truth is in reach: both found it
+
+
+@pytest.mark.parametrize(
+    "engine", ["numpy", pytest.param("compiled", marks=pytest.mark.needs_numba)])
+def test_edge_cases_of_the_fit(engine):
+    X = np.linspace(-1, 1, 50)[:, None]
+    rows, y, weights = feature_rows(X), 3.0 + 0.0 * X[:, 0], np.ones(50)
+    constant = parse("1.0", function_set=ALL)  # the root itself is the constant
+    program, a, b = optimize_constants(constant, rows, y, weights, 0.0, 1.0, False, 10, engine)
+    assert program.constants[0] == pytest.approx(3.0) and (a, b) == (0.0, 1.0)
+    start = parse("0.5 * x0", function_set=ALL)
+    program, a, b = optimize_constants(start, rows, y, weights, 0.2, 0.7, True, 1, engine)
+    assert (program.constants[1], a, b) == (0.5, 0.2, 0.7)  # one evaluation: the start
+    overflowing = parse("1e300 * x0 * 1e300", function_set=ALL)  # no finite start cost
+    program, _, _ = optimize_constants(overflowing, rows, y, weights, 0.0, 1.0, False, 10,
+                                       engine)
+    np.testing.assert_array_equal(program.constants, overflowing.constants)
