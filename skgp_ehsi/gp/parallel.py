@@ -67,9 +67,12 @@ def refit_constants(
     """``program`` with its constants fitted one step ahead from scaling ``start``; None if
     the fit failed (the caller scores it as invalid)."""
     intercept, slope = start
+    # The numpy tape on either engine: with the compiled one (gp.compiled.CompiledTape), the
+    # simulation-error fits of the bundled actuator were worse over 20 seeds, for a cause not
+    # found (docs/system_identification.md, "Results on measured records").
     fitted = optimize_constants(
         program, data.rows, data.y, data.sample_weight, intercept, slope,
-        settings.linear_scaling, settings.max_nfev, settings.engine,
+        settings.linear_scaling, settings.max_nfev,
     )
     return None if fitted is None else fitted[0]
 
