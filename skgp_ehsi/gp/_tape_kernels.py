@@ -18,10 +18,23 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._kernels import _tanh
+from ._kernels import (
+    _ADD,
+    _COS,
+    _DIV,
+    _EXP,
+    _INV,
+    _LOG,
+    _MUL,
+    _NEG,
+    _SIN,
+    _SQRT,
+    _SQUARE,
+    _SUB,
+    _TANH,
+    _tanh,
+)
 from .primitives import EXP_CLIP, PROTECTION_THRESHOLD
-
-_ADD, _SUB, _MUL, _DIV, _INV, _NEG, _SQUARE, _SQRT, _LOG, _EXP, _SIN, _COS, _TANH = range(13)
 
 
 @njit(cache=True, nogil=True)

@@ -162,13 +162,18 @@ def optimize_constants(
     else:
         theta = _fit_on_tape(Tape(program, Evaluator(rows)), y, root_w, start,
                              use_linear_scaling, max_nfev)
-    if use_linear_scaling:
-        a, b, constants = theta[0], theta[1], theta[2:]
-    else:
-        a, b, constants = 0.0, 1.0, theta
+    a, b, constants = _split(theta, use_linear_scaling)
     if not np.all(np.isfinite(theta)):
         return None
     return program.with_constants(constants), float(a), float(b)
+
+
+def _split(theta: np.ndarray, use_linear_scaling: bool) -> tuple:
+    """``(a, b, constants)`` of a parameter vector: ``(a, b, c...)`` with linear scaling,
+    else the constants alone with ``a = 0, b = 1``."""
+    if use_linear_scaling:
+        return theta[0], theta[1], theta[2:]
+    return 0.0, 1.0, theta
 
 
 def _fit_on_tape(tape: Tape, y: np.ndarray, root_w: np.ndarray, start: np.ndarray,
@@ -176,11 +181,6 @@ def _fit_on_tape(tape: Tape, y: np.ndarray, root_w: np.ndarray, start: np.ndarra
     """:func:`levenberg_marquardt` on the residual of the numpy tape's program."""
     n_samples = y.size
     last: dict = {}
-
-    def split(theta):
-        if use_linear_scaling:
-            return theta[0], theta[1], theta[2:]
-        return 0.0, 1.0, theta
 
     def output(constants):
         value = tape.forward(constants)
@@ -190,13 +190,13 @@ def _fit_on_tape(tape: Tape, y: np.ndarray, root_w: np.ndarray, start: np.ndarra
 
     # residual() and jacobian() run inside the errstate that wraps the whole fit below.
     def residual(theta):
-        a, b, constants = split(theta)
+        a, b, constants = _split(theta, use_linear_scaling)
         f = output(constants)
         last["output"] = f
         return root_w * (a + b * f - y)
 
     def jacobian(theta):
-        _, b, constants = split(theta)
+        _, b, constants = _split(theta, use_linear_scaling)
         f = last["output"]
         if not tape.analytic:
             f = f.copy()  # the difference quotients below overwrite the tape's output
