@@ -29,6 +29,7 @@ __all__ = [
     "PAPER_SETTINGS",
     "GPParameter",
     "build_config",
+    "resolved_engine",
 ]
 
 _probability = [Interval(Real, 0, 1, closed="both")]
@@ -236,11 +237,11 @@ def build_config(params: dict, n_features: int) -> EvolutionConfig:
         fitness_threshold=params["fitness_threshold"],
         n_iter_no_change=params["n_iter_no_change"],
         tol=params["tol"],
-        engine=_engine(params["engine"]),
+        engine=resolved_engine(params["engine"]),
     )
 
 
-def _engine(name: str) -> str:
+def resolved_engine(name: str) -> str:
     """The interpreter ``engine`` names: "auto" is the compiled one where numba is installed."""
     from .gp.compiled import is_available
 

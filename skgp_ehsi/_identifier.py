@@ -20,6 +20,7 @@ from ._gp_params import (
     IDENTIFIER_EXCLUDED,
     build_config,
     parse_seed_programs,
+    resolved_engine,
 )
 from ._identifier_data import (
     PERIOD_RTOL,
@@ -475,7 +476,8 @@ engine, random_state, verbose
                 structures[speed] = (partial(self._layout, speed=speed), trajectories)
             # Every speed option holds the same outputs, so any of them gives the band.
             band = output_band(trajectories, self.divergence_margin)
-            speed, p, q, table = choose_structure(structures, band, fixed_output, fixed_input)
+            speed, p, q, table = choose_structure(structures, band, fixed_output, fixed_input,
+                                                 resolved_engine(self.engine))
             chosen.append((speed, p, q))
             tables.append(pd.DataFrame(table).assign(output=o))
         self.orders_ = pd.concat(tables, ignore_index=True)

@@ -42,14 +42,15 @@ ORDER_TOLERANCE = 0.05
 _LINEAR = FunctionSet.from_names(["add", "mul"])
 
 
-def _fit_linear(layout: SimulationLayout, fitted: Sequence[Trajectory]) -> Program | None:
+def _fit_linear(layout: SimulationLayout, fitted: Sequence[Trajectory],
+                engine: str) -> Program | None:
     """The model linear in the layout's regressors, by one-step least squares; None if a
     regressor is not finite or the rows are too few for its parameters."""
     data = one_step_data(fitted, layout)
     if data.rows.shape[1] < ROWS_PER_PARAMETER * (layout.n_features + 1):
         return None
     weighed = weigh_terms(linear_program(_LINEAR, layout.n_features), layout.n_features,
-                          basis_evaluator(data.rows, "numpy"), data.y, data.sample_weight)
+                          basis_evaluator(data.rows, engine), data.y, data.sample_weight)
     return None if weighed is None else weighed[0]
 
 
@@ -64,19 +65,23 @@ def _halves(records: Sequence[Trajectory], max_lag: int) -> tuple[list, list] | 
     return first, second
 
 
-def blocked_score(layout: SimulationLayout, records: Sequence[Trajectory], band) -> float:
-    """Mean free-run RMS of the linear model, fitted on each half and run on the other."""
+def blocked_score(layout: SimulationLayout, records: Sequence[Trajectory], band,
+                  engine: str = "numpy") -> float:
+    """Mean free-run RMS of the linear model, fitted on each half and run on the other.
+
+    The model holds only sums and products, which both engines compute to the same bits, so
+    ``engine`` changes the time this takes, not the score."""
     halves = _halves(records, layout.max_lag)
     if halves is None:
         return np.inf
     errors = []
     for fit_part, test_part in (halves, halves[::-1]):
-        program = _fit_linear(layout, fit_part)
+        program = _fit_linear(layout, fit_part, engine)
         if program is None:
             return np.inf
         runs = make_simulation_data(test_part, layout, None, band=band)
         with np.errstate(all="ignore"):
-            sse = simulation_sse(program, runs)
+            sse = simulation_sse(program, runs, engine)
         errors.append(np.sqrt(sse / runs.n_steps))
     return float(np.mean(errors))
 
@@ -87,11 +92,13 @@ def choose_structure(
     band: tuple[float, float],
     output_lags: int | None,
     input_lags: int | None,
+    engine: str = "numpy",
 ) -> tuple[object, int, int, list[dict]]:
     """``(key, output_lags, input_lags, table)`` over several regressor structures.
 
     ``structures`` maps a key (the speed option) to the layout it makes for given lags and the
-    records with its derivative states. A given (not None) order stays fixed.
+    records with its derivative states. A given (not None) order stays fixed. ``engine`` runs
+    the free runs (see :func:`blocked_score`).
     """
     output_grid = range(MAX_AUTO_LAG + 1) if output_lags is None else [output_lags]
     input_grid = range(MAX_AUTO_LAG + 1) if input_lags is None else [input_lags]
@@ -101,7 +108,7 @@ def choose_structure(
             for q in input_grid:
                 layout = make_layout(p, q)
                 table.append({"speed": key, "output_lags": p, "input_lags": q,
-                              "free_run_rms": blocked_score(layout, records, band)})
+                              "free_run_rms": blocked_score(layout, records, band, engine)})
                 counts.append((layout.n_derivatives + p + q, -layout.n_derivatives, p))
     scores = np.array([row["free_run_rms"] for row in table])
     if np.isfinite(scores).any():

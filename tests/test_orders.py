@@ -181,3 +181,16 @@ def test_a_structure_with_too_few_rows_per_parameter_is_not_scored():
     # (a linear fit on so little data can also diverge, so finite is not asserted elsewhere).
     assert np.isfinite(scores[2, 3]) and np.isinf(scores[3, 3])
     assert chosen_lags[:2] == (1, 2)
+
+
+@pytest.mark.needs_numba
+def test_both_engines_score_every_structure_the_same():
+    # The linear models hold only sums and products: the compiled free runs must give the
+    # numpy engine's bits, so the engine cannot change the orders an identifier chooses.
+    u, y = _second_order(noise=0.01)
+    structures = _structures(u, y)
+    tables = [choose_structure(structures, output_band(structures[None][1], 1.0), None, None,
+                               engine)[3] for engine in ("numpy", "compiled")]
+    scores = [np.array([row["free_run_rms"] for row in table]) for table in tables]
+    assert np.isfinite(scores[0]).sum() > 100
+    np.testing.assert_array_equal(scores[0], scores[1])
