@@ -22,7 +22,8 @@ from .program import Program
 from .scatter import task_argument
 from .terms import weigh_terms
 
-__all__ = ["FitData", "Scorer", "programs_to_score", "refit_constants", "score_batch"]
+__all__ = ["BasisOutputs", "FitData", "Scorer", "basis_evaluator", "programs_to_score",
+           "refit_constants", "score_batch"]
 
 # Below this many node-sample operations in one call, the scorer stays serial. A joblib call
 # costs about 0.02 s plus about 9 ms per batch for every 4 MB of data (more on a loaded
@@ -158,25 +159,75 @@ def score_batch(
     return results
 
 
-def basis_evaluator(rows: np.ndarray, engine: str):
-    """A function evaluating a list of programs on ``rows`` into a (k, n_samples) array."""
-    evaluator = Evaluator(rows)
-    compiled = _compiled_evaluator(rows) if engine == "compiled" else None
+class BasisOutputs:
+    """Evaluates lists of programs (the bases of term models) on fixed ``rows`` into a
+    (k, n_samples) array, remembering the outputs of the bases it has seen.
 
-    def outputs(programs: list[Program]) -> np.ndarray:
-        if compiled is not None and compilable(programs[0].function_set):
-            return compiled.outputs_into(programs, np.empty((len(programs), rows.shape[1])))
-        block = np.empty((len(programs), rows.shape[1]))
-        for k, program in enumerate(programs):
-            output = evaluator.output(program)
-            block[k] = output
-            evaluator.release(output)
+    The bases of a population repeat from one program to the next (crossover swaps whole
+    terms), about 85 % of them in a default identifier fit, and evaluation is deterministic,
+    so an output read from memory is the very one evaluating again would give. The memory
+    holds up to ``MEMORY_BYTES`` of outputs and is emptied when full. ``feature_scale`` is
+    the features' part of :func:`gp.terms.data_scale`, computed once per data.
+    """
+
+    #: Outputs kept at most, in bytes: 4,000 bases of 1,000 samples.
+    MEMORY_BYTES = 32 << 20
+
+    def __init__(self, rows: np.ndarray, engine: str):
+        self.rows = rows
+        self.engine = engine
+        self._evaluator = Evaluator(rows)
+        self._compiled = _compiled_evaluator(rows) if engine == "compiled" else None
+        self._limit = max(1, self.MEMORY_BYTES // (8 * max(rows.shape[1], 1)))
+        self._known: dict = {}
+        self._function_set = None
+        magnitudes = np.abs(np.asarray(rows))
+        self.feature_scale = float(np.max(magnitudes[np.isfinite(magnitudes)], initial=0.0))
+
+    def __call__(self, programs: list[Program]) -> np.ndarray:
+        function_set = programs[0].function_set
+        if function_set is not self._function_set or len(self._known) >= self._limit:
+            self._known = {}
+            self._function_set = function_set
+        keys = [(p.codes.tobytes(), p.constants.tobytes())
+                if p.function_set is function_set else None for p in programs]
+        new = [k for k, key in enumerate(keys) if key is None or key not in self._known]
+        block = np.empty((len(programs), self.rows.shape[1]))
+        if new:
+            fresh = self._evaluate([programs[k] for k in new])
+            for k, output in zip(new, fresh, strict=True):
+                if keys[k] is not None:
+                    output.flags.writeable = False
+                    self._known[keys[k]] = output
+        fresh_at = dict(zip(new, fresh, strict=True)) if new else {}
+        for k, key in enumerate(keys):
+            block[k] = fresh_at[k] if k in fresh_at else self._known[key]
         return block
 
-    # The features' part of gp.terms.data_scale, computed once per data.
-    finite = np.abs(np.asarray(rows))
-    outputs.feature_scale = float(np.max(finite[np.isfinite(finite)], initial=0.0))
-    return outputs
+    def _evaluate(self, programs: list[Program]) -> np.ndarray:
+        if self._compiled is not None and compilable(programs[0].function_set):
+            return self._compiled.outputs_into(
+                programs, np.empty((len(programs), self.rows.shape[1])))
+        block = np.empty((len(programs), self.rows.shape[1]))
+        for k, program in enumerate(programs):
+            output = self._evaluator.output(program)
+            block[k] = output
+            self._evaluator.release(output)
+        return block
+
+
+_BASES: dict[tuple[int, str], BasisOutputs] = {}
+
+
+def basis_evaluator(rows: np.ndarray, engine: str) -> BasisOutputs:
+    """The :class:`BasisOutputs` of ``rows`` in this process: the same one for the same data
+    array, so that what it remembers serves every generation of a fit."""
+    key = (id(rows), engine)
+    evaluator = _BASES.get(key)
+    if evaluator is None or evaluator.rows is not rows:
+        _BASES.clear()  # one fit's data at a time: nothing accumulates across fits
+        evaluator = _BASES[key] = BasisOutputs(rows, engine)
+    return evaluator
 
 
 def _score_term_batch(programs, data, settings, optimize, starts):
