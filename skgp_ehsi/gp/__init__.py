@@ -12,8 +12,9 @@ Its modules, in the order data flows through them:
 - ``fitness``, ``constants``, ``terms``: metrics, linear scaling, least-squares constant
   fitting, and models linear in their parameters (a weight per term);
 - ``parallel``, ``scatter``: scoring a generation serially or in joblib/dask batches;
-- ``simulation``, ``schedule``, ``output_error``: simulation-error fitness, the
-  one-step-then-simulation switch, and constants refined by the simulation error;
+- ``simulation``, ``simulation_scoring``, ``schedule``, ``output_error``: the stepping loop,
+  simulation-error fitness, the one-step-then-simulation switch, and constants refined by
+  the simulation error;
 - ``pareto``, ``evolution``, ``runs``: the archive of the front, the generation loop, and
   independent runs with the best kept.
 

@@ -336,7 +336,7 @@ def evolve(
 
     ``scorer_factory(data, config.score_settings, n_jobs)`` builds what scores programs: the
     one-step :class:`Scorer` by default, or any object with its call signature, such as
-    :class:`~skgp_ehsi.gp.simulation.SimulationScorer`.
+    :class:`~skgp_ehsi.gp.simulation_scoring.SimulationScorer`.
 
     A ``KeyboardInterrupt`` ends the run after the last complete generation; the returned
     state has ``interrupted=True`` and still holds the best program found.

@@ -22,7 +22,7 @@ from .program import Program
 from .scatter import task_argument
 from .terms import weigh_terms
 
-__all__ = ["BasisOutputs", "FitData", "Scorer", "basis_evaluator", "programs_to_score",
+__all__ = ["BasisOutputs", "FitData", "Scorer", "basis_evaluator", "n_workers", "programs_to_score",
            "refit_constants", "score_batch"]
 
 # Below this many node-sample operations in one call, the scorer stays serial. A joblib call
@@ -263,6 +263,15 @@ def _compiled_evaluator(rows: np.ndarray):
     return evaluator
 
 
+def n_workers(n_jobs: int | None) -> int:
+    """The joblib workers ``n_jobs`` stands for (1 for None)."""
+    if n_jobs is None or n_jobs == 1:
+        return 1
+    from joblib import effective_n_jobs
+
+    return effective_n_jobs(n_jobs)
+
+
 class Scorer:
     """Scores lists of programs on fixed data, with ``n_jobs`` joblib workers when it pays."""
 
@@ -271,20 +280,13 @@ class Scorer:
         self.settings = settings
         self.n_jobs = n_jobs
 
-    def _workers(self) -> int:
-        if self.n_jobs is None or self.n_jobs == 1:
-            return 1
-        from joblib import effective_n_jobs
-
-        return effective_n_jobs(self.n_jobs)
-
     def __call__(
         self,
         programs: list[Program],
         optimize: bool = False,
         starts: list[tuple[float, float]] | None = None,
     ) -> list[tuple[Program, float, float, float]]:
-        workers = self._workers()
+        workers = n_workers(self.n_jobs)
         work = sum(p.size for p in programs) * self.data.n_samples
         if optimize:
             work *= self.settings.max_nfev

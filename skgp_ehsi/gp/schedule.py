@@ -33,7 +33,8 @@ from .parallel import FitData
 from .pareto import ParetoArchive
 from .program import Program
 from .runs import run_independent
-from .simulation import SimulationData, SimulationScorer
+from .simulation import SimulationData
+from .simulation_scoring import SimulationScorer
 
 __all__ = ["run_with_switch"]
 

@@ -1,4 +1,5 @@
-"""Simulation-error fitness: segments, derived states, divergence, the scorer and the switch."""
+"""Simulation-error fitness: segments, derived states, divergence (gp.simulation), the scorer
+(gp.simulation_scoring) and the switch (gp.schedule), on one plant."""
 
 import functools
 
@@ -15,14 +16,12 @@ from skgp_ehsi.gp.primitives import FunctionSet
 from skgp_ehsi.gp.schedule import run_with_switch
 from skgp_ehsi.gp.simulation import (
     SimulationLayout,
-    SimulationScorer,
     Trajectory,
     make_simulation_data,
     one_step_data,
-    refine_scaling,
     simulate,
-    simulation_loss,
 )
+from skgp_ehsi.gp.simulation_scoring import SimulationScorer, refine_scaling, simulation_loss
 
 DT, TAU = 0.01, 0.03
 ALPHA = filter_coefficient(DT, TAU)
