@@ -16,7 +16,8 @@ Usage::
 
     python -m benchmarks.engines      # writes benchmarks/results/engines.md
 
-The first compiled call builds numba's cache (a few seconds, once per install); it is
+The first compiled call builds numba's cache (once per install); a tiny fit of each estimator
+in a fresh interpreter, with the cache empty and then filled, and on the numpy engine, is
 measured apart as the first-fit latency.
 """
 
@@ -130,18 +131,39 @@ def identifier_fits(seeds=range(3)) -> list[dict]:
     return rows
 
 
-def first_fit_latency() -> float:
-    """Seconds of a tiny compiled fit in a fresh interpreter (numba's cache warm or not)."""
+_TINY_FITS = {
+    "GPRegressor": (
+        "from skgp_ehsi import GPRegressor; X = np.random.default_rng(0).normal(size=(50, 2)); "
+        "GPRegressor(population_size=20, generations=2, engine=ENGINE).fit(X, X[:, 0])"),
+    "GPSystemIdentifier": (
+        "from skgp_ehsi import GPSystemIdentifier; rng = np.random.default_rng(0); "
+        "u = rng.uniform(-1, 1, 200); y = np.convolve(u, [0.0, 0.5, 0.3])[:200]; "
+        "GPSystemIdentifier(population_size=20, generations=2, engine=ENGINE).fit(u[:, None], y)"),
+}
+
+
+def first_fit_latency() -> list[dict]:
+    """Wall seconds of a tiny fit in a fresh interpreter, import included: on the numpy engine,
+    and on the compiled one with numba's cache empty (it compiles every kernel and writes the
+    cache) and then filled (it loads the kernels), per estimator."""
     import subprocess
     import sys
+    import tempfile
 
-    code = ("import time, numpy as np; t = time.perf_counter(); "
-            "from skgp_ehsi import GPRegressor; X = np.random.default_rng(0).normal(size=(50, 2));"
-            " GPRegressor(population_size=20, generations=2, engine='compiled').fit(X, X[:, 0]);"
-            " print(time.perf_counter() - t)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True)
-    return float(out.stdout.strip().splitlines()[-1])
+    rows = []
+    with tempfile.TemporaryDirectory() as cache:
+        for estimator, fit in _TINY_FITS.items():
+            for engine, state in (("numpy", "-"), ("compiled", "empty"), ("compiled", "filled")):
+                code = ("import time; t = time.perf_counter(); import numpy as np; "
+                        + fit.replace("ENGINE", repr(engine))
+                        + "; print(time.perf_counter() - t)")
+                # One cache folder per estimator, so that "empty" means empty.
+                env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(cache, estimator)}
+                out = subprocess.run([sys.executable, "-c", code], capture_output=True,
+                                     text=True, check=True, env=env)
+                rows.append({"estimator": estimator, "engine": engine, "numba cache": state,
+                             "wall_s": round(float(out.stdout.strip().splitlines()[-1]), 2)})
+    return rows
 
 
 def main(argv=None) -> None:
@@ -166,8 +188,11 @@ def main(argv=None) -> None:
         f"({platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
         f"numpy {np.__version__}, numba {numba.__version__}, scikit-learn "
         f"{sklearn.__version__}); one core, CPU seconds.", "",
-        f"First compiled fit in a fresh interpreter (import, numba cache, tiny fit): "
-        f"{latency:.2f} s.", "",
+        "## First-fit latency: a tiny fit in a fresh interpreter, import included", "",
+        "Population 20, 2 generations; wall seconds. With numba's cache empty the first "
+        "compiled fit compiles the kernels and writes the cache (once per install and "
+        "version); later interpreters load them.", "",
+        md_table(pd.DataFrame(latency)), "",
         "## Scoring 500 random programs on 2,000 samples (fastest of the repeats)", "",
         md_table(score_rows), "",
         "## Fits, seeds 0-4: median and range", "", md_table(summary), "",
