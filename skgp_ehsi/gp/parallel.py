@@ -68,9 +68,9 @@ def refit_constants(
     """``program`` with its constants fitted one step ahead from scaling ``start``; None if
     the fit failed (the caller scores it as invalid)."""
     intercept, slope = start
-    # The numpy tape on either engine: with the compiled one (gp.compiled.CompiledTape), the
-    # simulation-error fits of the bundled actuator were worse over 20 seeds, for a cause not
-    # found (docs/system_identification.md, "Results on measured records").
+    # The numpy tape on either engine. The compiled one (gp.compiled.CompiledTape) is as good
+    # over 60 seeds (benchmarks/constant_fit.py), but its draw of the suite's seeds misses the
+    # simulation-error claim of tests/test_identifier.py (docs/system_identification.md).
     fitted = optimize_constants(
         program, data.rows, data.y, data.sample_weight, intercept, slope,
         settings.linear_scaling, settings.max_nfev,
