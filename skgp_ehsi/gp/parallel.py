@@ -8,6 +8,7 @@ in order, and scoring is deterministic, so the outcome is the same for any ``n_j
 from __future__ import annotations
 
 import itertools
+import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -216,18 +217,31 @@ class BasisOutputs:
         return block
 
 
-_BASES: dict[tuple[int, str], BasisOutputs] = {}
+# Per thread, because the evaluators' work buffers are not shared safely (a dask worker may
+# score two batches of the same data in two threads); a few entries, since a fit reads one or
+# two data arrays at a time and nothing should accumulate across fits.
+_PER_THREAD_LIMIT = 8
+_BASES: dict[tuple, BasisOutputs] = {}
+_COMPILED: dict[tuple, object] = {}
+_CACHE_LOCK = threading.Lock()
+
+
+def _for_this_thread(cache: dict, rows: np.ndarray, tag: str, make):
+    """The object ``make()`` built for ``rows`` (and ``tag``) in this thread, built once."""
+    key = (id(rows), tag, threading.get_ident())
+    with _CACHE_LOCK:
+        found = cache.get(key)
+        if found is None or found.rows is not rows:
+            while len(cache) >= _PER_THREAD_LIMIT:
+                cache.pop(next(iter(cache)))  # the oldest
+            found = cache[key] = make()
+    return found
 
 
 def basis_evaluator(rows: np.ndarray, engine: str) -> BasisOutputs:
-    """The :class:`BasisOutputs` of ``rows`` in this process: the same one for the same data
-    array, so that what it remembers serves every generation of a fit."""
-    key = (id(rows), engine)
-    evaluator = _BASES.get(key)
-    if evaluator is None or evaluator.rows is not rows:
-        _BASES.clear()  # one fit's data at a time: nothing accumulates across fits
-        evaluator = _BASES[key] = BasisOutputs(rows, engine)
-    return evaluator
+    """The :class:`BasisOutputs` of ``rows`` in this process and thread: the same one for the
+    same data array, so that what it remembers serves every generation of a fit."""
+    return _for_this_thread(_BASES, rows, engine, lambda: BasisOutputs(rows, engine))
 
 
 def _score_term_batch(programs, data, settings, optimize, starts):
@@ -248,19 +262,11 @@ def _score_term_batch(programs, data, settings, optimize, starts):
     return results
 
 
-_COMPILED: dict[int, object] = {}
-
-
 def _compiled_evaluator(rows: np.ndarray):
-    """One compiled evaluator per data array of this process (its stack is reused)."""
+    """One compiled evaluator per data array of this thread (its stack is reused)."""
     from .compiled import CompiledEvaluator
 
-    evaluator = _COMPILED.get(id(rows))
-    if evaluator is None or evaluator.rows is not rows:
-        evaluator = CompiledEvaluator(rows)
-        _COMPILED.clear()  # one fit's data at a time: nothing accumulates across fits
-        _COMPILED[id(rows)] = evaluator
-    return evaluator
+    return _for_this_thread(_COMPILED, rows, "compiled", lambda: CompiledEvaluator(rows))
 
 
 def n_workers(n_jobs: int | None) -> int:

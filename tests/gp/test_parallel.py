@@ -62,7 +62,27 @@ def test_another_function_set_is_not_served_from_the_memory():
     np.testing.assert_array_equal(theirs[0], rows[0] - rows[1])
 
 
-def test_one_evaluator_per_data_array():
+def test_one_evaluator_per_data_array_and_thread():
+    # Its work buffers are not shared safely: two threads scoring one data array (a dask
+    # worker with two threads) each get their own.
+    from concurrent.futures import ThreadPoolExecutor
+
     rows = _rows()
     assert basis_evaluator(rows, "numpy") is basis_evaluator(rows, "numpy")
     assert basis_evaluator(rows.copy(), "numpy") is not basis_evaluator(rows, "numpy")
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        other = pool.submit(basis_evaluator, rows, "numpy").result()
+    assert other is not basis_evaluator(rows, "numpy")
+
+
+def test_threads_scoring_one_data_array_get_the_serial_outputs():
+    from concurrent.futures import ThreadPoolExecutor
+
+    rows = _rows(n=2000)
+    texts = [f"tanh(x0 * {k}.25) + x1 / x2" for k in range(40)]
+    expected = BasisOutputs(rows, "numpy")(_programs(texts))
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        results = list(pool.map(lambda _: basis_evaluator(rows, "numpy")(_programs(texts)),
+                                range(8)))
+    for result in results:
+        np.testing.assert_array_equal(result, expected)
