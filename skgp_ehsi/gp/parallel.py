@@ -171,8 +171,8 @@ class BasisOutputs:
     the features' part of :func:`gp.terms.data_scale`, computed once per data.
     """
 
-    #: Outputs kept at most, in bytes: 4,000 bases of 1,000 samples.
-    MEMORY_BYTES = 32 << 20
+    #: Outputs kept at most, in bytes: 2,000 bases of 1,000 samples.
+    MEMORY_BYTES = 16 << 20
 
     def __init__(self, rows: np.ndarray, engine: str):
         self.rows = rows
@@ -218,9 +218,10 @@ class BasisOutputs:
 
 
 # Per thread, because the evaluators' work buffers are not shared safely (a dask worker may
-# score two batches of the same data in two threads); a few entries, since a fit reads one or
-# two data arrays at a time and nothing should accumulate across fits.
-_PER_THREAD_LIMIT = 8
+# score two batches of the same data in two threads); a few entries (at most 64 MB of
+# remembered outputs in all), since a fit reads one or two data arrays at a time and nothing
+# should accumulate across fits.
+_PER_THREAD_LIMIT = 4
 _BASES: dict[tuple, BasisOutputs] = {}
 _COMPILED: dict[tuple, object] = {}
 _CACHE_LOCK = threading.Lock()
