@@ -232,10 +232,16 @@ def _for_this_thread(cache: dict, rows: np.ndarray, tag: str, make):
     key = (id(rows), tag, threading.get_ident())
     with _CACHE_LOCK:
         found = cache.get(key)
-        if found is None or found.rows is not rows:
-            while len(cache) >= _PER_THREAD_LIMIT:
-                cache.pop(next(iter(cache)))  # the oldest
-            found = cache[key] = make()
+    if found is not None and found.rows is rows:
+        return found
+    # Built outside the lock: a BasisOutputs builds its compiled evaluator through here too.
+    # Only this thread builds for this key.
+    found = make()
+    with _CACHE_LOCK:
+        cache.pop(key, None)
+        while len(cache) >= _PER_THREAD_LIMIT:
+            cache.pop(next(iter(cache)))  # the oldest
+        cache[key] = found
     return found
 
 

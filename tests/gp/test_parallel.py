@@ -86,3 +86,20 @@ def test_threads_scoring_one_data_array_get_the_serial_outputs():
                                 range(8)))
     for result in results:
         np.testing.assert_array_equal(result, expected)
+
+
+@pytest.mark.needs_numba
+def test_the_compiled_basis_evaluator_is_built_and_kept():
+    # A BasisOutputs builds its compiled evaluator through the same per-thread store: building
+    # one must not wait on the store's own lock (run in a thread, so a hang fails the test).
+    import threading
+
+    rows = _rows()
+    found = []
+    worker = threading.Thread(daemon=True, target=lambda: found.extend(
+        [basis_evaluator(rows, "compiled"), basis_evaluator(rows, "compiled")]))
+    worker.start()
+    worker.join(timeout=60)
+    assert not worker.is_alive(), "building the compiled basis evaluator hung"
+    assert found[0] is found[1]
+    np.testing.assert_allclose(found[0](_programs(["x0 * x1"]))[0], rows[0] * rows[1])
