@@ -320,11 +320,15 @@ def test_a_real_signal_during_the_search_stops_cleanly(tmp_path, signal_name):
     out = tmp_path / "out"
     # A short record keeps the refit after the interrupt short.
     load_actuator_records()["train"].iloc[:500].to_csv(tmp_path / "train.csv", index=False)
+    # A shell that starts the suite in the background (``nohup pytest ... &``) makes its
+    # children ignore SIGINT, and Python then leaves Ctrl-C ignored: give the main job the
+    # default disposition a terminal gives it.
     process = subprocess.Popen(
         [sys.executable, "-m", "skgp_ehsi", "--population", "200", "--generations", "500",
          "--runs", "1", "--n-jobs", "1", "--no-figures", "--output", str(out),
          "--train", str(tmp_path / "train.csv"), "--speed-time-constant", "0.02"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     # The per-generation table: once a generation is printed, the search is under way.
     for line in process.stdout:
         if re.match(r"\s*0\s+[2-9]\s", line):  # run 0, generation 2 done
