@@ -222,8 +222,8 @@ class BasisOutputs:
 # remembered outputs in all), since a fit reads one or two data arrays at a time and nothing
 # should accumulate across fits.
 _PER_THREAD_LIMIT = 4
-_BASES: dict[tuple, BasisOutputs] = {}
-_COMPILED: dict[tuple, object] = {}
+_BASES: dict[tuple, tuple] = {}
+_COMPILED: dict[tuple, tuple] = {}
 _CACHE_LOCK = threading.Lock()
 
 
@@ -231,8 +231,9 @@ def _for_this_thread(cache: dict, rows: np.ndarray, tag: str, make):
     """The object ``make()`` built for ``rows`` (and ``tag``) in this thread, built once."""
     key = (id(rows), tag, threading.get_ident())
     with _CACHE_LOCK:
-        found = cache.get(key)
-    if found is not None and found.rows is rows:
+        # The entry holds the array itself, so its id cannot be reused while it is there.
+        owner, found = cache.get(key, (None, None))
+    if owner is rows:
         return found
     # Built outside the lock: a BasisOutputs builds its compiled evaluator through here too.
     # Only this thread builds for this key.
@@ -241,7 +242,7 @@ def _for_this_thread(cache: dict, rows: np.ndarray, tag: str, make):
         cache.pop(key, None)
         while len(cache) >= _PER_THREAD_LIMIT:
             cache.pop(next(iter(cache)))  # the oldest
-        cache[key] = found
+        cache[key] = (rows, found)
     return found
 
 
