@@ -87,6 +87,9 @@ SETTINGS = {
     # still least squares): the one-step Levenberg-Marquardt fits are a quarter of a fit's time.
     "no_constant_fit": {"const_optimization_share": 0.0},
     "half_constant_fit": {"const_optimization_share": 0.05},
+    # The input lags the README's FROLS orders use on the flutter and coupled-drives records
+    # (the output lags stay "auto").
+    "input_lags_5": {"input_lags": 5},
     "single_tree": {"engine": "compiled", "output_lags": 0, "input_lags": 0, "max_terms": 1,
                     "refine_by_free_run": False},
 }
