@@ -5,8 +5,9 @@ Two measurements, both on one core (BLAS at one thread, ``n_jobs=1``), CPU secon
 - scoring: :func:`skgp_ehsi.gp.parallel.score_batch` on the same population of 500 random
   programs (ramped half-and-half, depths 3-6) on 2,000 samples, for an add/sub/mul library and
   for add/sub/mul/div/tanh; the fastest of 5 calls after a warm-up, in node-samples per second;
-- identifier: ``GPSystemIdentifier`` at the test suite's actuator settings, seeds 0-2, with
-  each engine (the compiled one runs the whole simulation loop compiled);
+- identifier: ``GPSystemIdentifier`` on the bundled actuator at a small budget
+  (``IDENTIFIER``), seeds 0-2, with each engine (the compiled one runs the whole simulation
+  loop compiled);
 - fits: ``GPRegressor`` at the throughput family's settings (population 500, 30 generations,
   2,000 samples, add/sub/mul/div/tanh, ``const_optimization_share=0``) on two targets over
   ``random_state`` 0-4 with each engine: CPU seconds and test R² per seed (the engines evolve
@@ -104,8 +105,9 @@ def fits(seeds=range(5)) -> list[dict]:
     return rows
 
 
-#: GPSystemIdentifier as tests/test_identifier.py fits the bundled actuator (multiple shooting
-#: over 10-step segments after 5 one-step generations).
+#: GPSystemIdentifier on the bundled actuator: a small budget, multiple shooting over 10-step
+#: segments after 5 one-step generations, the other parameters at their defaults (term models,
+#: "auto" lags, refinement by free run).
 IDENTIFIER = dict(speed="derived", speed_time_constant=0.02, function_set=("add", "sub", "mul",
                   "tanh"), init_depth=(2, 4), population_size=150, generations=25, horizon=10,
                   switch_generation=5, n_jobs=1)
@@ -197,7 +199,8 @@ def main(argv=None) -> None:
         md_table(score_rows), "",
         "## Fits, seeds 0-4: median and range", "", md_table(summary), "",
         "## Fits, per seed", "", md_table(fit_rows), "",
-        "## GPSystemIdentifier on the bundled actuator (the test suite's settings), seeds 0-2",
+        "## GPSystemIdentifier on the bundled actuator (IDENTIFIER: population 150, 25 "
+        "generations, multiple shooting; the rest at the defaults), seeds 0-2",
         "", md_table(identifier_rows), "",
     ]
     args.out.mkdir(parents=True, exist_ok=True)
