@@ -165,8 +165,9 @@ class BasisOutputs:
     (k, n_samples) array, remembering the outputs of the bases it has seen.
 
     The bases of a population repeat from one program to the next (crossover swaps whole
-    terms), about 85 % of them in a default identifier fit, and evaluation is deterministic,
-    so an output read from memory is the very one evaluating again would give. The memory
+    terms): 85 % of those scored in the first 12 generations of a default identifier fit of
+    the hydraulic actuator record were repeats. Evaluation is deterministic, so an output read
+    from memory is the very one evaluating again would give. The memory
     holds up to ``MEMORY_BYTES`` of outputs and is emptied when full. ``feature_scale`` is
     the features' part of :func:`gp.terms.data_scale`, computed once per data.
     """
