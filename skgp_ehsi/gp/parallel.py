@@ -167,9 +167,9 @@ class BasisOutputs:
     The bases of a population repeat from one program to the next (crossover swaps whole
     terms): 85 % of those scored in the first 12 generations of a default identifier fit of
     the hydraulic actuator record were repeats. Evaluation is deterministic, so an output read
-    from memory is the very one evaluating again would give. The memory
-    holds up to ``MEMORY_BYTES`` of outputs and is emptied when full. ``feature_scale`` is
-    the features' part of :func:`gp.terms.data_scale`, computed once per data.
+    from memory is the very one evaluating again would give. The memory holds up to
+    ``MEMORY_BYTES`` of outputs and is emptied when full. ``feature_scale`` is the features'
+    part of :func:`gp.terms.data_scale`, computed once per data.
     """
 
     #: Outputs kept at most, in bytes: 2,000 bases of 1,000 samples.
@@ -177,7 +177,6 @@ class BasisOutputs:
 
     def __init__(self, rows: np.ndarray, engine: str):
         self.rows = rows
-        self.engine = engine
         self._evaluator = Evaluator(rows)
         self._compiled = _compiled_evaluator(rows) if engine == "compiled" else None
         self._limit = max(1, self.MEMORY_BYTES // (8 * max(rows.shape[1], 1)))
@@ -197,13 +196,15 @@ class BasisOutputs:
         block = np.empty((len(programs), self.rows.shape[1]))
         if new:
             fresh = self._evaluate([programs[k] for k in new])
+            block[new] = fresh
             for k, output in zip(new, fresh, strict=True):
                 if keys[k] is not None:
                     output.flags.writeable = False
                     self._known[keys[k]] = output
-        fresh_at = dict(zip(new, fresh, strict=True)) if new else {}
+        evaluated = set(new)
         for k, key in enumerate(keys):
-            block[k] = fresh_at[k] if k in fresh_at else self._known[key]
+            if k not in evaluated:
+                block[k] = self._known[key]
         return block
 
     def _evaluate(self, programs: list[Program]) -> np.ndarray:
