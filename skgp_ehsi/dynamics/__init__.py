@@ -11,7 +11,7 @@ steps of a measured input with :func:`find_steps`.
 
 from ._records import LINE_INDEX, RECORD_COLUMNS, infer_sampling_period, validate_record
 from .derivative import derive_speed, filter_coefficient, speed_step
-from .features import DynamicFeatures, feature_names, lag_matrix, make_one_step_data
+from .features import DynamicFeatures, RecordSignals, feature_names, lag_matrix, make_one_step_data
 from .linearization import Linearization, equilibria, linearize
 from .metrics import fit_percent, nrmse, rms_error
 from .simulate import (
@@ -30,6 +30,7 @@ __all__ = [
     "DynamicFeatures",
     "KStepPrediction",
     "Linearization",
+    "RecordSignals",
     "SimulationDivergedWarning",
     "SimulationResult",
     "Step",

@@ -14,14 +14,15 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 import pandas as pd
-from sklearn.base import BaseEstimator, TransformerMixin, _fit_context
+from sklearn.base import BaseEstimator, TransformerMixin, _fit_context, clone
+from sklearn.exceptions import NotFittedError
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import _check_feature_names_in, check_is_fitted, validate_data
 
 from ._records import RECORD_COLUMNS, infer_sampling_period, validate_record
 from .derivative import derive_speed
 
-__all__ = ["DynamicFeatures", "feature_names", "lag_matrix", "make_one_step_data"]
+__all__ = ["DynamicFeatures", "RecordSignals", "feature_names", "lag_matrix", "make_one_step_data"]
 
 # Two records that differ by less than this in sampling period are taken to share it: loggers
 # and rounded CSV stamps give slightly different mean steps for the same nominal rate.
@@ -69,8 +70,9 @@ def lag_matrix(values: np.ndarray, n_lags: int) -> np.ndarray:
     return values[np.maximum(rows, 0)]
 
 
-class _Columns(NamedTuple):
-    """The record's signals read by DynamicFeatures (speed is None unless measured)."""
+class RecordSignals(NamedTuple):
+    """The record's signals read by DynamicFeatures (speed is None unless measured; time and
+    sampling period are None when the record does not give them)."""
 
     position: np.ndarray
     command: np.ndarray
@@ -269,10 +271,43 @@ class DynamicFeatures(TransformerMixin, BaseEstimator):
 
     # -- reading records ---------------------------------------------------------------------
 
+    def read_signals(self, X: Any) -> RecordSignals:
+        """The signals of a record as this transformer reads them, without building features.
+
+        Fitted, the record is checked against what :meth:`fit` saw (its columns and sampling
+        period); unfitted, it is read as :meth:`fit` would read it, and the transformer is
+        left unchanged. The sampling period may be None here (``speed="derived"`` needs it only
+        to build features).
+
+        Parameters
+        ----------
+        X : pandas.DataFrame or array-like of shape (n_samples, n_columns)
+            A record.
+
+        Returns
+        -------
+        signals : RecordSignals
+            ``position``, ``command``, ``speed``, ``time`` and ``sampling_period``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from skgp_ehsi.dynamics import DynamicFeatures
+        >>> record = np.column_stack([np.arange(4) * 0.01, np.ones(4), np.zeros(4)])
+        >>> DynamicFeatures(time_column=0, command_column=1, position_column=2,
+        ...                 speed=None).read_signals(record).sampling_period
+        0.01
+        """
+        try:
+            check_is_fitted(self)
+        except NotFittedError:
+            return clone(self)._read(X, reset=True, require_period=False)
+        return self._read(X, reset=False, require_period=False)
+
     def _reads_time(self) -> bool:
         return self.time_column is not None and self.sampling_period is None
 
-    def _read(self, X: Any, *, reset: bool, require_period: bool = True) -> _Columns:
+    def _read(self, X: Any, *, reset: bool, require_period: bool = True) -> RecordSignals:
         """Validate ``X`` and pull out its signals (the sklearn checks, then the record's)."""
         if isinstance(X, pd.DataFrame):
             validate_data(self, X, reset=reset, skip_check_array=True)
@@ -299,7 +334,7 @@ class DynamicFeatures(TransformerMixin, BaseEstimator):
             )
         return columns
 
-    def _read_frame(self, frame: pd.DataFrame) -> _Columns:
+    def _read_frame(self, frame: pd.DataFrame) -> RecordSignals:
         def name(column):
             if isinstance(column, Integral):
                 if column >= frame.shape[1]:
@@ -329,7 +364,7 @@ class DynamicFeatures(TransformerMixin, BaseEstimator):
             frame, required_columns=required, time_column=time, min_rows=1, name="X"
         )
         t = checked[time].to_numpy() if time is not None else None
-        return _Columns(
+        return RecordSignals(
             position=checked[position].to_numpy(),
             command=checked[command].to_numpy(),
             speed=checked[required[2]].to_numpy() if self.speed == "measured" else None,
@@ -337,7 +372,7 @@ class DynamicFeatures(TransformerMixin, BaseEstimator):
             sampling_period=infer_sampling_period(t, name="X: time") if t is not None else None,
         )
 
-    def _read_array(self, X: np.ndarray) -> _Columns:
+    def _read_array(self, X: np.ndarray) -> RecordSignals:
         names = getattr(self, "feature_names_in_", None)
 
         def index(column, role, required=True):
@@ -370,7 +405,7 @@ class DynamicFeatures(TransformerMixin, BaseEstimator):
             if it is not None:
                 t = X[:, it]
                 period = infer_sampling_period(t, name="X: time")
-        return _Columns(position, command, speed, t, period)
+        return RecordSignals(position, command, speed, t, period)
 
 
 def make_one_step_data(

@@ -164,8 +164,8 @@ def _state_layout(layout: SimulationLayout):
     """Regressor row of each state and input: the output, its derivatives, the output lags and
     the input lags are states; the current inputs are inputs."""
     n_derivatives, m = layout.n_derivatives, layout.n_inputs
-    output_lag_rows = list(range(layout._lag_slot, layout._lag_slot + layout.output_lags))
-    first_input_lag = layout._lag_slot + layout.output_lags
+    output_lag_rows = list(range(layout.lag_slot, layout.lag_slot + layout.output_lags))
+    first_input_lag = layout.lag_slot + layout.output_lags
     input_lag_rows = list(range(first_input_lag, first_input_lag + m * layout.input_lags))
     state_rows = [0, *range(1, 1 + n_derivatives), *output_lag_rows, *input_lag_rows]
     input_rows = list(range(1 + n_derivatives, 1 + n_derivatives + m))
@@ -183,10 +183,10 @@ def _regressors(layout: SimulationLayout, output: np.ndarray, inputs: np.ndarray
     """Rows (n_features, n) of the resting states at ``output`` (n,) under ``inputs`` (m,)."""
     rows = np.zeros((layout.n_features, output.size))  # derivatives 0: at rest
     rows[0] = output
-    rows[layout._lag_slot:layout._lag_slot + layout.output_lags] = output
+    rows[layout.lag_slot:layout.lag_slot + layout.output_lags] = output
     for i, row in enumerate(_state_layout(layout)[1]):
         rows[row] = inputs[i]
-        first = layout._lag_slot + layout.output_lags + i * layout.input_lags
+        first = layout.lag_slot + layout.output_lags + i * layout.input_lags
         rows[first:first + layout.input_lags] = inputs[i]
     return rows
 

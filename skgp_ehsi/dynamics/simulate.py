@@ -293,11 +293,11 @@ def _prepare(model, record, features, sampling_period, speed_time_constant, targ
     if isinstance(model, Pipeline) and isinstance(model.steps[0][1], DynamicFeatures):
         reader = model.steps[0][1]
         check_is_fitted(reader)
-        columns = reader._read(record, reset=False, require_period=False)
     else:
-        # A copy, so that reading the record never changes the user's (maybe fitted) features.
+        # Unfitted, so that the record is read as the model's features would read it and not
+        # checked against what the user's (maybe fitted) features saw.
         reader = clone(features) if features is not None else DynamicFeatures()
-        columns = reader._read(record, reset=True, require_period=False)
+    columns = reader.read_signals(record)
     found = columns.sampling_period
     if sampling_period is None:
         sampling_period = found

@@ -188,7 +188,7 @@ def simulate_segments(program: Program, intercept: float, slope: float, data: An
     finished = _kernels()[1](
         ops, constants, program.size, float(intercept), float(slope), data.exogenous,
         data.y0, data.y_lags, data.derivatives0, data.active, data.lower, data.upper,
-        layout._input_slots, int(layout._lag_slot),
+        layout.input_slots, int(layout.lag_slot),
         int(layout.n_features), bool(layout.increment), float(layout.sampling_period),
         float(layout.alpha), bool(stop_on_divergence), bool(hold_at_band), outputs, diverged_at,
         stack)

@@ -75,14 +75,16 @@ class SimulationLayout:
         return max(self.output_lags, self.input_lags)
 
     @functools.cached_property  # read by every stepping-loop call, thousands of times a fit
-    def _input_slots(self) -> np.ndarray:
+    def input_slots(self) -> np.ndarray:
+        """Rows of the inputs, current values first, then each input's lags."""
         current = 1 + self.n_derivatives + np.arange(self.n_inputs)
         first_lag = 1 + self.n_derivatives + self.n_inputs + self.output_lags
         lagged = first_lag + np.arange(self.n_inputs * self.input_lags)
         return np.concatenate([current, lagged]).astype(np.int64)
 
     @property
-    def _lag_slot(self) -> int:
+    def lag_slot(self) -> int:
+        """Row of the first output lag (the output lags are the ``output_lags`` rows from it)."""
         return 1 + self.n_derivatives + self.n_inputs
 
 
@@ -132,8 +134,8 @@ def one_step_data(trajectories: Sequence[Trajectory], layout: SimulationLayout) 
         rows = np.empty((layout.n_features, times.size))
         rows[0] = y
         rows[1 : 1 + layout.n_derivatives] = derivatives
-        rows[layout._input_slots] = _exogenous(trajectory, times, layout)
-        rows[layout._lag_slot : layout._lag_slot + layout.output_lags] = lags
+        rows[layout.input_slots] = _exogenous(trajectory, times, layout)
+        rows[layout.lag_slot : layout.lag_slot + layout.output_lags] = lags
         blocks.append(rows)
         following = trajectory.y[times + 1]
         targets.append(following - y if layout.increment else following)
@@ -279,7 +281,7 @@ def simulate(
     n_derivatives, P, S = layout.n_derivatives, layout.output_lags, data.n_segments
     step_filter = layout.derivative_step
     rows = np.empty((layout.n_features, S))
-    input_slots, lag_slot = layout._input_slots, layout._lag_slot
+    input_slots, lag_slot = layout.input_slots, layout.lag_slot
     y, lags, derivatives = data.y0.copy(), data.y_lags.copy(), data.derivatives0.copy()
     outputs = np.full((data.horizon, S), np.nan)
     diverged_at = np.full(S, -1)

@@ -193,6 +193,28 @@ def test_record_with_another_sampling_period_is_refused_at_transform():
         features.transform(slower)
 
 
+def test_read_signals_checks_a_fitted_transformer_against_its_fit():
+    record = make_record()
+    features = DynamicFeatures().fit(record)
+    signals = features.read_signals(record)
+    np.testing.assert_array_equal(signals.position, record["position"].to_numpy())
+    np.testing.assert_array_equal(signals.speed, record["speed"].to_numpy())
+    assert signals.sampling_period == pytest.approx(DT)
+    slower = make_record()
+    slower["time"] *= 2
+    with pytest.raises(ValueError, match=r"sampled every 0\.02 s but DynamicFeatures was fitted"):
+        features.read_signals(slower)
+
+
+def test_read_signals_leaves_an_unfitted_transformer_unfitted():
+    features = DynamicFeatures(speed="derived", time_column=None)
+    signals = features.read_signals(make_record().drop(columns="time"))
+    assert signals.sampling_period is None and signals.speed is None
+    assert not hasattr(features, "n_features_in_")
+    with pytest.raises(NotFittedError):
+        features.transform(make_record())
+
+
 def test_bad_record_errors_come_from_validate_record():
     record = make_record()
     record.loc[7, "position"] = np.nan
