@@ -90,6 +90,9 @@ SETTINGS = {
     # The input lags the README's FROLS orders use on the flutter and coupled-drives records
     # (the output lags stay "auto").
     "input_lags_5": {"input_lags": 5},
+    # The default function set and the physical primitives (docs/system_identification.md).
+    "physical": {"function_set": ("add", "sub", "mul", "div", "tanh", "sqrt", "abs", "sat",
+                                  "deadzone")},
     "single_tree": {"engine": "compiled", "output_lags": 0, "input_lags": 0, "max_terms": 1,
                     "refine_by_free_run": False},
 }

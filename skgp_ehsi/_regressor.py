@@ -65,7 +65,8 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         Independent runs; the one with the lowest training error is kept.
     function_set : sequence of str or Primitive, default=("add", "sub", "mul", "div", "tanh")
         Built-in names (add, sub, mul, div, inv, neg, square, sqrt, log, exp, sin, cos,
-        tanh, abs; protected rules in :mod:`skgp_ehsi.gp.primitives`) or primitives from
+        tanh, abs, sat, deadzone; protected rules and the scaling of sat and deadzone in
+        :mod:`skgp_ehsi.gp.primitives`) or primitives from
         :func:`make_function`.
     metric : {"sse", "mse", "rmse", "mae", "r2"} or Fitness, default="sse"
         Fitness to minimise; ``"r2"`` minimises ``1 - R^2``. See :func:`make_fitness`.

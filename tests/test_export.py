@@ -35,6 +35,8 @@ PRIMITIVE_PROGRAMS = {
     "cos": "cos(x1)",
     "tanh": "tanh(x0)",
     "abs": "abs(x1)",
+    "sat": "sat(3 * x0)",
+    "deadzone": "deadzone(x1 + 1.5)",
 }
 MIXED = "0.3 * exp(x0) / (x1 - 0.5) + log(x2 * x0) - sqrt(x1) * tanh(x2) + cos(-x2)"
 ALL_BUILTINS = FunctionSet(tuple(BUILTIN_PRIMITIVES.values()))

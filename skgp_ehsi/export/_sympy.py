@@ -49,6 +49,8 @@ def _plain_builtins(sp) -> dict[str, Any]:
         "cos": sp.cos,
         "tanh": sp.tanh,
         "abs": sp.Abs,
+        "sat": lambda a: sp.Min(sp.Max(a, -1), 1),
+        "deadzone": lambda a: a - sp.Min(sp.Max(a, -1), 1),
     }
 
 

@@ -17,8 +17,9 @@ from .primitives import EXP_CLIP, PROTECTION_THRESHOLD
 LANES = 256  # samples per block: a stack level is 2 KiB
 # Operation codes (leaves are CONSTANT (-1) and features -(i + 2), as in a program's codes).
 OPCODE_NAMES = ("add", "sub", "mul", "div", "inv", "neg", "square", "sqrt", "log", "exp", "sin",
-                "cos", "tanh", "abs")
-_ADD, _SUB, _MUL, _DIV, _INV, _NEG, _SQUARE, _SQRT, _LOG, _EXP, _SIN, _COS, _TANH = range(13)
+                "cos", "tanh", "abs", "sat", "deadzone")
+(_ADD, _SUB, _MUL, _DIV, _INV, _NEG, _SQUARE, _SQRT, _LOG, _EXP, _SIN, _COS, _TANH, _ABS, _SAT,
+ _DEADZONE) = range(16)
 
 # tanh in arithmetic the compiler vectorises (the C library's is a call per value, about 15 ns
 # on this project's machine, as slow as numpy's own without AVX-512). Below |x| = 0.625, the
@@ -58,6 +59,12 @@ def _tanh(v):  # pragma: no cover - compiled
     large = large if v >= 0 else -large
     w = small if a < _TANH_SMALL else large
     return w if (a == a and a != 0.0) else v  # NaN stays NaN, -0.0 stays -0.0
+
+
+@njit(inline="always")
+def _saturate(v):  # pragma: no cover - compiled
+    """np.clip(v, -1, 1): NaN stays NaN (both comparisons are false)."""
+    return -1.0 if v < -1.0 else (1.0 if v > 1.0 else v)
 
 
 @njit(inline="always", nogil=True, error_model="numpy")
@@ -130,9 +137,16 @@ def run(ops, constants, begin, end, rows, first, n, stack):  # pragma: no cover 
         elif op == _TANH:
             for k in range(n):
                 stack[a, k] = _tanh(stack[a, k])
-        else:
+        elif op == _ABS:
             for k in range(n):
                 stack[a, k] = abs(stack[a, k])
+        elif op == _SAT:
+            for k in range(n):
+                stack[a, k] = _saturate(stack[a, k])
+        else:
+            for k in range(n):
+                x = stack[a, k]
+                stack[a, k] = x - _saturate(x)
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def evaluate_block(ops, constants, starts, rows, out, stack):  # pragma: no cover - compiled
@@ -349,8 +363,12 @@ def interval_bounds(ops, constants, lows, highs):  # pragma: no cover - compiled
                 low, high = -1.0, 1.0
             elif op == _TANH:
                 low, high = _checked(math.tanh(a0), math.tanh(a1))
-            else:
+            elif op == _ABS:
                 low, high = _magnitude_bounds(a0, a1)
+            elif op == _SAT:
+                low, high = _saturate(a0), _saturate(a1)
+            else:
+                low, high = a0 - _saturate(a0), a1 - _saturate(a1)
         low_stack[top], high_stack[top] = low, high
         starts[top], ends[top] = i, end
         top += 1

@@ -19,19 +19,23 @@ import numpy as np
 from numba import njit
 
 from ._kernels import (
+    _ABS,
     _ADD,
     _COS,
+    _DEADZONE,
     _DIV,
     _EXP,
     _INV,
     _LOG,
     _MUL,
     _NEG,
+    _SAT,
     _SIN,
     _SQRT,
     _SQUARE,
     _SUB,
     _TANH,
+    _saturate,
     _tanh,
 )
 from .primitives import EXP_CLIP, PROTECTION_THRESHOLD
@@ -132,9 +136,15 @@ def tape_forward(ops, constants, children, depends, every_node, rows,
         elif op == _TANH:
             for k in range(m):
                 out[k] = _tanh(x[k])
-        else:
+        elif op == _ABS:
             for k in range(m):
                 out[k] = abs(x[k])
+        elif op == _SAT:
+            for k in range(m):
+                out[k] = _saturate(x[k])
+        else:
+            for k in range(m):
+                out[k] = x[k] - _saturate(x[k])
 
 
 @njit(inline="always")
@@ -216,8 +226,12 @@ def tape_jacobian(ops, children, depends, constant_rows, values, adjoint, out,
                     partial = -np.sin(x)
                 elif op == _TANH:
                     partial = 1.0 - v * v
-                else:
+                elif op == _ABS:
                     partial = _sign(x)
+                elif op == _SAT:
+                    partial = 1.0 if abs(x) < 1.0 else 0.0
+                else:
+                    partial = 1.0 if abs(x) > 1.0 else 0.0
                 adjoint[a, k] = adjoint[i, k] * partial
 
 

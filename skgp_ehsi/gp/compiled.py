@@ -35,7 +35,7 @@ __all__ = ["CompiledEvaluator", "CompiledTape", "compilable", "is_available", "o
 # as in a program's own codes.
 _OPCODES = {name: k for k, name in enumerate(
     ("add", "sub", "mul", "div", "inv", "neg", "square", "sqrt", "log", "exp", "sin", "cos",
-     "tanh", "abs"))}  # the order of _kernels.OPCODE_NAMES (a test checks it)
+     "tanh", "abs", "sat", "deadzone"))}  # the order of _kernels.OPCODE_NAMES (a test checks it)
 _LANES = 256  # samples per block, _kernels.LANES
 
 

@@ -118,6 +118,8 @@ INTERVAL_RULES: dict[str, Callable[..., Interval]] = {
     "cos": lambda a: (-1.0, 1.0),
     "tanh": _monotone(math.tanh),
     "abs": _magnitude,
+    "sat": _monotone(lambda v: min(max(v, -1.0), 1.0)),
+    "deadzone": _monotone(lambda v: v - min(max(v, -1.0), 1.0)),
 }
 
 # Binary rules for two identical arguments, where independent intervals would lose everything.

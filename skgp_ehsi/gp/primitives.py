@@ -19,7 +19,13 @@ exp           exp(min(a, 50))                        argument clipped at 50
 sin, cos      sin(a), cos(a)                         none
 tanh          tanh(a)                                none
 abs           ``|a|``                                none
+sat           ``min(max(a, -1), 1)``: saturation     none
+deadzone      ``a - sat(a)``: 0 on [-1, 1]           none
 ============  =====================================  ========================================
+
+``sat`` and ``deadzone`` have unit knees; constants scale them, so that ``c * sat(k * x)`` is
+a saturation at ``±c`` reached at ``|x| = 1/k``, and ``deadzone(k * x) / k`` a dead zone of
+half-width ``1/k``. A smooth sign (friction) is ``tanh(k * x)`` with a fitted ``k``.
 """
 
 from __future__ import annotations
@@ -122,6 +128,14 @@ def _square(a):
     return np.multiply(a, a)
 
 
+def _saturate(a):
+    return np.clip(a, -1.0, 1.0)  # NaN stays NaN
+
+
+def _dead_zone(a):
+    return np.subtract(a, np.clip(a, -1.0, 1.0))
+
+
 def _d_add(a, b, out):
     return 1.0, 1.0
 
@@ -183,6 +197,14 @@ def _d_abs(a, out):
     return (np.sign(a),)
 
 
+def _d_saturate(a, out):
+    return (np.where(np.abs(a) < 1.0, 1.0, 0.0),)
+
+
+def _d_dead_zone(a, out):
+    return (np.where(np.abs(a) > 1.0, 1.0, 0.0),)
+
+
 _THRESHOLD = f"{PROTECTION_THRESHOLD:g}"
 
 BUILTIN_PRIMITIVES: dict[str, Primitive] = {
@@ -225,6 +247,12 @@ BUILTIN_PRIMITIVES: dict[str, Primitive] = {
         Primitive("cos", 1, np.cos, None, _d_cos, "cos({0})", "cos({0})"),
         Primitive("tanh", 1, np.tanh, None, _d_tanh, "tanh({0})", "tanh({0})"),
         Primitive("abs", 1, np.abs, None, _d_abs, "Abs({0})", "fabs({0})"),
+        # The C templates are ternaries, not fmin/fmax, which drop a NaN that numpy keeps.
+        Primitive("sat", 1, _saturate, None, _d_saturate, "Min(Max({0}, -1), 1)",
+                  "(({0}) < -1.0 ? -1.0 : (({0}) > 1.0 ? 1.0 : ({0})))"),
+        Primitive("deadzone", 1, _dead_zone, None, _d_dead_zone,
+                  "({0} - Min(Max({0}, -1), 1))",
+                  "(({0}) < -1.0 ? ({0}) + 1.0 : (({0}) > 1.0 ? ({0}) - 1.0 : 0.0))"),
     )
 }
 

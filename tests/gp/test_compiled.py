@@ -342,7 +342,7 @@ def test_the_compiled_input_box_admits_what_the_numpy_one_admits():
 
 
 ALGEBRAIC = FunctionSet(tuple(BUILTIN_PRIMITIVES[name] for name in (
-    "add", "sub", "mul", "div", "inv", "neg", "square", "sqrt", "abs")))
+    "add", "sub", "mul", "div", "inv", "neg", "square", "sqrt", "abs", "sat", "deadzone")))
 
 
 def _tapes(program, rows, rng):

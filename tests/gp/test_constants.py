@@ -24,6 +24,21 @@ def test_recovers_tiny_and_nonlinear_constants(engine):
     assert np.max(np.abs(fitted - y)) < 1e-9
 
 
+@pytest.mark.parametrize(
+    "engine", ["numpy", pytest.param("compiled", marks=pytest.mark.needs_numba)])
+def test_fits_the_knees_of_a_saturation_and_a_dead_zone(engine):
+    # The knees are constants: c * sat(k * x) saturates at c from |x| = 1/k on, and
+    # d * deadzone(m * x) = d m (x - clip(x, -1/m, 1/m)).
+    rng = np.random.default_rng(3)
+    X = rng.uniform(-2, 2, (300, 2))
+    y = 0.8 * np.clip(1.5 * X[:, 0], -1, 1) + 0.5 * (X[:, 1] - np.clip(X[:, 1], -0.7, 0.7))
+    start = parse("1.0 * sat(1.2 * x0) + 0.4 * deadzone(1.0 * x1)", function_set=ALL)
+    program, _a, _b = optimize_constants(start, feature_rows(X), y, np.ones(300), 0.0, 1.0,
+                                         False, 60, engine)
+    c, k, d, m = program.constants[program.codes == -1]
+    np.testing.assert_allclose([c, k, d * m, m], [0.8, 1.5, 0.5, 1 / 0.7], rtol=1e-8)
+
+
 def test_without_linear_scaling_only_constants_move():
     rng = np.random.default_rng(1)
     X = rng.uniform(-1, 1, (100, 1))

@@ -134,6 +134,8 @@ REFERENCE = {
     "cos": _sine(math.cos),
     "tanh": math.tanh,
     "abs": abs,
+    "sat": lambda a: a if math.isnan(a) else min(max(a, -1.0), 1.0),
+    "deadzone": lambda a: a if math.isnan(a) else a - min(max(a, -1.0), 1.0),
 }
 
 
