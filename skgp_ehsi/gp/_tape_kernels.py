@@ -22,7 +22,6 @@ from ._kernels import (
     _ABS,
     _ADD,
     _COS,
-    _DEADZONE,
     _DIV,
     _EXP,
     _INV,
