@@ -73,13 +73,14 @@ class Evaluator:
         self._scratch = np.empty(self.n_samples)
         self._mask = np.empty(self.n_samples, dtype=bool)
         self._tables: dict = {}
+        builtin = _p.BUILTIN_PRIMITIVES
         self._fast = {
-            _p._protected_div: self._div,
-            _p._protected_inv: self._inv,
-            _p._protected_sqrt: self._sqrt,
-            _p._protected_log: self._log,
-            _p._clipped_exp: self._exp,
-            _p._square: self._square,
+            builtin["div"].function: self._div,
+            builtin["inv"].function: self._inv,
+            builtin["sqrt"].function: self._sqrt,
+            builtin["log"].function: self._log,
+            builtin["exp"].function: self._exp,
+            builtin["square"].function: self._square,
         }
 
     # -- buffers -----------------------------------------------------------------------------
