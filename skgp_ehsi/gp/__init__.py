@@ -9,8 +9,9 @@ Its modules, in the order data flows through them:
 - ``intervals``: interval arithmetic on the training box (poles between the samples);
 - ``init``, ``variation``, ``selection``: initial trees, crossover and mutations, parents;
 - ``evaluate``: the interpreter and its reverse-mode Jacobian;
-- ``fitness``, ``constants``, ``terms``: metrics, linear scaling, least-squares constant
-  fitting, and models linear in their parameters (a weight per term);
+- ``fitness``, ``lsq``, ``constants``, ``terms``: metrics, linear scaling, the one damped
+  least-squares solver, constant fitting with it, and models linear in their parameters (a
+  weight per term);
 - ``parallel``, ``scatter``: scoring a generation serially or in joblib/dask batches;
 - ``simulation``, ``simulation_scoring``, ``schedule``, ``output_error``: the stepping loop,
   simulation-error fitness, the one-step-then-simulation switch, and constants refined by

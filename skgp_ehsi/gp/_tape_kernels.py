@@ -334,7 +334,7 @@ def _normal_equations(J, r, normal, gradient):  # pragma: no cover - compiled
 def levenberg_marquardt(ops, constants, children, depends, constant_rows, positions, rows, y,
                         root_w, start, offset, max_nfev, initial_damping, relative_tolerance,
                         values, adjoint):  # pragma: no cover - compiled
-    """:func:`skgp_ehsi.gp.constants.levenberg_marquardt` on the tape's residual, step for
+    """:func:`skgp_ehsi.gp.lsq.levenberg_marquardt` on the tape's residual, step for
     step (the same decisions; the sums in another order than numpy's, see :func:`_dot`).
     ``values`` must hold a full forward pass of the program (any constants): only the nodes
     that depend on a constant are recomputed. Returns the best ``theta`` visited; the tape is

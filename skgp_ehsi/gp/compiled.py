@@ -258,7 +258,7 @@ class CompiledTape:
     def fit(self, y: np.ndarray, root_w: np.ndarray, start: np.ndarray,
             use_linear_scaling: bool, max_nfev: int, initial_damping: float,
             relative_tolerance: float) -> np.ndarray:
-        """:func:`skgp_ehsi.gp.constants.levenberg_marquardt` on ``sqrt(w) (a + b f - y)`` in
+        """:func:`skgp_ehsi.gp.lsq.levenberg_marquardt` on ``sqrt(w) (a + b f - y)`` in
         one compiled call: ``theta`` is ``(a, b, constants...)`` with linear scaling, else the
         constants. Returns the best ``theta`` visited; the tape is left at the last trial, so
         call :meth:`forward` before reading it again."""

@@ -19,84 +19,21 @@ and it skips scipy's per-call overhead, which dominated the profile for small pr
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 
 from .compiled import CompiledTape, compilable
 from .evaluate import Evaluator, Tape
+from .lsq import INITIAL_DAMPING, levenberg_marquardt
 from .program import CONSTANT, Program
 
-__all__ = ["MAX_FIT_SAMPLES", "fit_rows", "levenberg_marquardt", "optimize_constants"]
+__all__ = ["MAX_FIT_SAMPLES", "fit_rows", "optimize_constants"]
 
-_INITIAL_DAMPING = 1e-3
 _FD_STEP = 1.4901161193847656e-08  # sqrt(machine epsilon)
 # Stop once a step gains less than this share of the cost: later steps only polish digits that
 # the linear scaling and the next generation's selection do not see.
 _RELATIVE_TOLERANCE = 1e-8
 #: Largest number of samples a constant fit works on (evenly strided beyond that).
 MAX_FIT_SAMPLES = 8192
-
-
-def levenberg_marquardt(
-    residual: Callable[[np.ndarray], np.ndarray],
-    jacobian: Callable[[np.ndarray], np.ndarray],
-    start: np.ndarray,
-    max_nfev: int,
-) -> np.ndarray:
-    """Minimise ``|r(theta)|^2`` from ``start`` within ``max_nfev`` residual evaluations.
-
-    ``residual(theta)`` returns ``r``; ``jacobian(theta)`` returns ``dr/dtheta`` transposed,
-    one row per parameter (shape ``(theta.size, r.size)``, the layout whose inner loop is
-    contiguous), and is only called at ``start`` and at accepted steps, right after
-    ``residual`` of the same ``theta`` (so it may reuse that call's work). Marquardt's scaling
-    by ``diag(J'J)`` makes the damping invariant to the scale of each parameter. Returns the
-    best ``theta`` visited (``start`` if nothing improved).
-    """
-    theta = np.asarray(start, dtype=float)
-    r = residual(theta)
-    cost = np.sum(r * r)
-    if not np.isfinite(cost):
-        return theta
-    J = jacobian(theta)
-    damping = _INITIAL_DAMPING
-    nfev = 1
-    normal = gradient = scale = None
-    while nfev < max_nfev:
-        if normal is None:
-            # J J' is the one product worth BLAS (p x p x n). dgemm splits its work over the
-            # p x p outputs, never along n, so each entry is summed in the same order whatever
-            # the thread count; the gradient (a matrix-vector product, which BLAS may split
-            # along n) stays an einsum.
-            normal = J @ J.T
-            gradient = np.einsum("in,n->i", J, r)
-            scale = np.diag(normal).copy()
-            scale[scale <= 0] = 1.0
-        try:
-            system = normal.copy()
-            system.flat[:: system.shape[0] + 1] += damping * scale  # + damping * diag(scale)
-            step = np.linalg.solve(system, -gradient)
-        except np.linalg.LinAlgError:
-            damping *= 10.0
-            nfev += 1
-            continue
-        trial = theta + step
-        trial_r = residual(trial)
-        nfev += 1
-        trial_cost = np.sum(trial_r * trial_r)
-        if np.isfinite(trial_cost) and trial_cost < cost:
-            converged = cost - trial_cost <= _RELATIVE_TOLERANCE * cost
-            theta, r, cost = trial, trial_r, trial_cost
-            damping = max(damping / 3.0, 1e-12)
-            if converged or nfev >= max_nfev:
-                break  # no Jacobian is needed after the last accepted step
-            J = jacobian(theta)
-            normal = None
-        else:
-            damping *= 4.0
-            if damping > 1e12:
-                break
-    return theta
 
 
 def fit_rows(n_samples: int) -> slice:
@@ -157,7 +94,7 @@ def optimize_constants(
     )
     if engine == "compiled" and compilable(program.function_set):
         theta = CompiledTape(program, rows).fit(
-            y, root_w, start, use_linear_scaling, max_nfev, _INITIAL_DAMPING,
+            y, root_w, start, use_linear_scaling, max_nfev, INITIAL_DAMPING,
             _RELATIVE_TOLERANCE)
     else:
         theta = _fit_on_tape(Tape(program, Evaluator(rows)), y, root_w, start,
@@ -222,4 +159,5 @@ def _fit_on_tape(tape: Tape, y: np.ndarray, root_w: np.ndarray, start: np.ndarra
         return np.where(np.isfinite(J), J, 0.0)
 
     with np.errstate(all="ignore"):
-        return levenberg_marquardt(residual, jacobian, start, max_nfev)
+        return levenberg_marquardt(residual, jacobian, start, max_nfev,
+                                   relative_tolerance=_RELATIVE_TOLERANCE)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .lsq import ForwardDifferences, levenberg_marquardt
 from .program import Program
 from .simulation import SimulationData, simulate
 
@@ -48,7 +49,9 @@ def refine_by_simulation(
     data : SimulationData
         The segments or free runs to fit.
     n_iter : int, default=10
-        Levenberg-Marquardt iterations; each costs one simulation per constant plus one.
+        Trial steps of :func:`~skgp_ehsi.gp.lsq.levenberg_marquardt`, one simulation each;
+        the start and each accepted step also cost one simulation per constant (the
+        forward-difference Jacobian).
     engine : {"numpy", "compiled"}, default="numpy"
 
     Returns
@@ -57,43 +60,11 @@ def refine_by_simulation(
         The start itself (and its error, maybe ``inf``) when it diverges or has no constant.
     """
     mask = program.codes == -1
-    theta = program.constants[mask].copy()
-    residual = _residuals(program, data, engine)
-    cost = _sse(residual)
-    if residual is None or theta.size == 0:
-        return program, cost
-    damping = 1e-3
-    for _ in range(n_iter):
-        jacobian = np.empty((residual.size, theta.size))
-        for k in range(theta.size):
-            step = 1e-7 * max(abs(theta[k]), 1e-3)
-            shifted = theta.copy()
-            shifted[k] += step
-            moved = _residuals(program.with_constants(shifted), data, engine)
-            if moved is None:  # the model sits at the edge of divergence: stop where it is
-                return program.with_constants(theta), cost
-            jacobian[:, k] = (moved - residual) / step
-        normal = np.einsum("ij,ik->jk", jacobian, jacobian)
-        gradient = np.einsum("ij,i->j", jacobian, residual)
-        scale = np.diag(normal).copy()
-        scale[~(scale > 0)] = 1.0
-        improved = False
-        while damping < 1e8:
-            try:
-                delta = np.linalg.solve(normal + damping * np.diag(scale), -gradient)
-            except np.linalg.LinAlgError:
-                break
-            trial = theta + delta
-            moved = (_residuals(program.with_constants(trial), data, engine)
-                     if np.all(np.isfinite(trial)) else None)
-            trial_cost = _sse(moved)
-            if trial_cost < cost:
-                relative = (cost - trial_cost) / max(cost, 1e-300)
-                theta, residual, cost = trial, moved, trial_cost
-                damping = max(damping / 3.0, 1e-9)
-                improved = relative > 1e-10
-                break
-            damping *= 10.0
-        if not improved:
-            break
-    return program.with_constants(theta), cost
+    if not mask.any():
+        return program, simulation_sse(program, data, engine)
+    differences = ForwardDifferences(
+        lambda theta: _residuals(program.with_constants(theta), data, engine), 1e-7, 1e-3)
+    theta = levenberg_marquardt(differences.residual, differences.jacobian,
+                                program.constants[mask].copy(), n_iter + 1,
+                                relative_tolerance=1e-10)
+    return program.with_constants(theta), differences.best_cost

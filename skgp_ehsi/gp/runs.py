@@ -53,7 +53,7 @@ def run_independent(
     # One BLAS thread in this process, as joblib gives each worker: the products and solves
     # of constant fitting are too small to gain from threads, whose spinning cost a serial
     # fit CPU time for nothing and, on a loaded machine, wall time too. Results do not change
-    # (see constants.levenberg_marquardt).
+    # (see lsq.levenberg_marquardt).
     with threadpool_limits(limits=1, user_api="blas"):
         results = _runs(config, data, seed, n_runs, seeds, states, n_jobs, callback_factory,
                         scorer_factory)

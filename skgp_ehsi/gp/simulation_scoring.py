@@ -18,6 +18,7 @@ from joblib import Parallel, delayed
 
 from .evaluate import evaluate
 from .fitness import Fitness, linear_scaling
+from .lsq import ForwardDifferences, levenberg_marquardt
 from .parallel import FitData, ScoreSettings, basis_evaluator, n_workers, programs_to_score
 from .program import Program
 from .simulation import SimulationData, simulate
@@ -54,47 +55,20 @@ def refine_scaling(
     program: Program, intercept: float, slope: float, data: SimulationData, n_iter: int = 3,
     engine: str = "numpy",
 ) -> tuple[float, float]:
-    """``(a, b)`` improved for the *simulation* error by a damped Gauss-Newton search.
+    """``(a, b)`` improved for the *simulation* error (:mod:`~skgp_ehsi.gp.lsq`).
 
     One-step least squares leaves a small bias in ``a``, which a simulation integrates into
-    drift (an integrator amplifies bias). The Jacobian is by forward differences, two extra
-    simulations per iteration; a step is kept only if the sum of squared simulation errors
-    falls. Returns the start when the program diverges there.
+    drift (an integrator amplifies bias). ``n_iter`` trial steps at most; the Jacobian is by
+    forward differences, two extra simulations at the start and at each accepted step; a step
+    is kept only if the sum of squared simulation errors falls. Returns the start when the
+    program diverges there.
     """
-    theta = np.array([intercept, slope], dtype=float)
-    residual = _residuals(program, theta[0], theta[1], data, engine)
-    if residual is None:
-        return intercept, slope
-    cost = float(np.sum(residual * residual))
-    damping = 1e-3
-    for _ in range(n_iter):
-        columns = []
-        for k in range(2):
-            step = 1e-6 * max(abs(theta[k]), 1e-6 if k == 0 else 1e-3)
-            shifted = theta.copy()
-            shifted[k] += step
-            moved = _residuals(program, shifted[0], shifted[1], data, engine)
-            if moved is None:
-                return float(theta[0]), float(theta[1])
-            columns.append((moved - residual) / step)
-        jacobian = np.column_stack(columns)
-        normal = np.einsum("ij,ik->jk", jacobian, jacobian)
-        gradient = np.einsum("ij,i->j", jacobian, residual)
-        scale = np.diag(normal).copy()
-        scale[~(scale > 0)] = 1.0
-        try:
-            delta = np.linalg.solve(normal + damping * np.diag(scale), -gradient)
-        except np.linalg.LinAlgError:
-            break
-        trial = theta + delta
-        moved = _residuals(program, trial[0], trial[1], data, engine) if np.all(
-            np.isfinite(trial)) else None
-        trial_cost = float(np.sum(moved * moved)) if moved is not None else np.inf
-        if trial_cost < cost:
-            theta, residual, cost = trial, moved, trial_cost
-            damping = max(damping / 3.0, 1e-9)
-        else:
-            damping *= 10.0
+    differences = ForwardDifferences(
+        lambda theta: _residuals(program, theta[0], theta[1], data, engine), 1e-6,
+        np.array([1e-6, 1e-3]))
+    theta = levenberg_marquardt(differences.residual, differences.jacobian,
+                                np.array([intercept, slope], dtype=float), n_iter + 1,
+                                relative_tolerance=0.0)
     return float(theta[0]), float(theta[1])
 
 

@@ -74,26 +74,6 @@ def test_no_constants_means_nothing_to_do():
                               0.0, 1.0, True, 10) is None
 
 
-def test_jacobian_only_at_accepted_steps():
-    from skgp_ehsi.gp.constants import levenberg_marquardt
-
-    calls = {"residual": 0, "jacobian": 0}
-    x = np.linspace(-1, 1, 30)
-    y = np.exp(0.7 * x)
-
-    def residual(theta):
-        calls["residual"] += 1
-        return np.exp(theta[0] * x) - y
-
-    def jacobian(theta):
-        calls["jacobian"] += 1
-        return (x * np.exp(theta[0] * x))[None, :]
-
-    theta = levenberg_marquardt(residual, jacobian, np.array([5.0]), 12)
-    assert abs(theta[0] - 0.7) < 1e-6
-    assert calls["residual"] <= 12 and calls["jacobian"] < calls["residual"]
-
-
 def test_long_records_are_fitted_on_a_bounded_strided_subsample():
     from skgp_ehsi.gp.constants import MAX_FIT_SAMPLES, fit_rows
 
