@@ -423,7 +423,7 @@ def test_the_compiled_constant_fit_follows_the_numpy_solver():
     one and refused by the other on ill-conditioned programs: measured here, 718 of 724 fits
     give the same parameters within 1e-7; over all fits the ratio of the two final costs runs
     from 2.5e-10 to 1.76, three of them outside 1/1.5 to 1.5."""
-    from skgp_ehsi.gp import constants
+    from skgp_ehsi.gp import constants, lsq
 
     same = total = 0
     ratios = []  # the compiled fit's cost over the numpy one's
@@ -447,7 +447,7 @@ def test_the_compiled_constant_fit_follows_the_numpy_solver():
                         _TapeView(compiled.CompiledTape(program, rows)), y, np.sqrt(weights),
                         start, scaling, 20)
                     fitted = compiled.CompiledTape(program, rows).fit(
-                        y, np.sqrt(weights), start, scaling, 20, constants._INITIAL_DAMPING,
+                        y, np.sqrt(weights), start, scaling, 20, lsq.INITIAL_DAMPING,
                         constants._RELATIVE_TOLERANCE)
                     costs = [_sse(program, rows, y, weights, theta, scaling)
                              for theta in (reference, fitted, start)]
