@@ -1,6 +1,7 @@
 """The engine's one damped least-squares solver: Levenberg-Marquardt with Marquardt's scaling.
 
-Every local search of the engine uses it: the one-step constant fit
+Every local search of the engine uses it (the main job's output-error refit,
+:mod:`skgp_ehsi.experiment`, still uses scipy's trust-region solver): the one-step constant fit
 (:mod:`~skgp_ehsi.gp.constants`, with the analytic Jacobian of the tree; a compiled twin runs
 it step for step in :mod:`~skgp_ehsi.gp._tape_kernels`), the refinement of the scaling terms
 by the simulation error (:func:`~skgp_ehsi.gp.simulation_scoring.refine_scaling`) and of every
@@ -38,10 +39,10 @@ def levenberg_marquardt(
     one row per parameter (shape ``(theta.size, r.size)``, the layout whose inner loop is
     contiguous), and is only called at ``start`` and at accepted steps, right after
     ``residual`` of the same ``theta`` (so it may reuse that call's work); it may return None,
-    which ends the search at that ``theta``. Marquardt's scaling
-    by ``diag(J'J)`` makes the damping invariant to the scale of each parameter. Returns the
-    best ``theta`` visited (``start`` if nothing improved). The search stops once an accepted
-    step lowers the cost by at most ``relative_tolerance`` times the cost.
+    which ends the search at that ``theta``. Marquardt's scaling by ``diag(J'J)`` makes the
+    damping invariant to the scale of each parameter. Returns the best ``theta`` visited
+    (``start`` if nothing improved). The search stops once an accepted step lowers the cost
+    by at most ``relative_tolerance`` times the cost.
     """
     theta = np.asarray(start, dtype=float)
     r = residual(theta)
