@@ -17,11 +17,8 @@ populations that ``warm_start`` continues from; a loaded model predicts and scor
 ``fit`` starts afresh. Custom primitives (:func:`~skgp_ehsi.make_function`) and custom metrics
 (:func:`~skgp_ehsi.make_fitness`) are code, so a model using them cannot be saved this way.
 
-The fitted state beyond the public attributes comes from hooks each estimator provides, the
-one interface between this module and the estimators' private state:
-``_model_file_state()`` (a dict of what to keep), ``_restore_model_file_state(state)`` (set
-it on a new estimator) and, for the identifier, ``_regressor_names()`` (to check the file's
-names against its settings).
+The private fitted state comes only through the estimators' hooks: ``_model_file_state()``,
+``_restore_model_file_state(state)`` and the identifier's ``_regressor_names()``.
 """
 
 from __future__ import annotations
