@@ -34,6 +34,9 @@ def _import_sympy():
 def _plain_builtins(sp) -> dict[str, Any]:
     # The mathematical function each built-in protects; sqrt and log keep |a| because the
     # engine's versions are defined on |a| everywhere, not only near an edge.
+    def saturate(a):
+        return sp.Min(sp.Max(a, -1), 1)
+
     return {
         "add": lambda a, b: a + b,
         "sub": lambda a, b: a - b,
@@ -49,8 +52,8 @@ def _plain_builtins(sp) -> dict[str, Any]:
         "cos": sp.cos,
         "tanh": sp.tanh,
         "abs": sp.Abs,
-        "sat": lambda a: sp.Min(sp.Max(a, -1), 1),
-        "deadzone": lambda a: a - sp.Min(sp.Max(a, -1), 1),
+        "sat": saturate,
+        "deadzone": lambda a: a - saturate(a),
     }
 
 

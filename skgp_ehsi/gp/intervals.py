@@ -91,6 +91,10 @@ def _log(a: Interval) -> Interval:
     return _join(logs, 0.0) if low < PROTECTION_THRESHOLD else logs
 
 
+def _saturate(value: float) -> float:
+    return min(max(value, -1.0), 1.0)
+
+
 def _monotone(function: Callable[[float], float]) -> Callable[[Interval], Interval]:
     def rule(a: Interval) -> Interval:
         return _checked(function(a[0]), function(a[1]))
@@ -118,8 +122,8 @@ INTERVAL_RULES: dict[str, Callable[..., Interval]] = {
     "cos": lambda a: (-1.0, 1.0),
     "tanh": _monotone(math.tanh),
     "abs": _magnitude,
-    "sat": _monotone(lambda v: min(max(v, -1.0), 1.0)),
-    "deadzone": _monotone(lambda v: v - min(max(v, -1.0), 1.0)),
+    "sat": _monotone(_saturate),
+    "deadzone": _monotone(lambda v: v - _saturate(v)),
 }
 
 # Binary rules for two identical arguments, where independent intervals would lose everything.

@@ -18,11 +18,14 @@ from .lsq import ForwardDifferences, levenberg_marquardt
 from .program import Program
 from .simulation import SimulationData, simulate
 
-__all__ = ["refine_by_simulation", "simulation_sse"]
+__all__ = ["refine_by_simulation", "simulation_residuals", "simulation_sse"]
 
 
-def _residuals(program: Program, data: SimulationData, engine: str) -> np.ndarray | None:
-    result = simulate(program, 0.0, 1.0, data, engine=engine)
+def simulation_residuals(program: Program, data: SimulationData, engine: str = "numpy",
+                         intercept: float = 0.0, slope: float = 1.0) -> np.ndarray | None:
+    """Simulated minus measured outputs of ``intercept + slope * program`` over the active
+    steps; None if a segment diverges."""
+    result = simulate(program, intercept, slope, data, engine=engine)
     if result is None:
         return None
     return result[0][data.active] - data.target[data.active]
@@ -34,7 +37,7 @@ def _sse(residual: np.ndarray | None) -> float:
 
 def simulation_sse(program: Program, data: SimulationData, engine: str = "numpy") -> float:
     """Sum of squared simulation errors over the active steps; ``inf`` if a segment diverges."""
-    return _sse(_residuals(program, data, engine))
+    return _sse(simulation_residuals(program, data, engine))
 
 
 def refine_by_simulation(
@@ -63,7 +66,8 @@ def refine_by_simulation(
     if not mask.any():
         return program, simulation_sse(program, data, engine)
     differences = ForwardDifferences(
-        lambda theta: _residuals(program.with_constants(theta), data, engine), 1e-7, 1e-3)
+        lambda theta: simulation_residuals(program.with_constants(theta), data, engine), 1e-7,
+        1e-3)
     theta = levenberg_marquardt(differences.residual, differences.jacobian,
                                 program.constants[mask].copy(), n_iter + 1,
                                 relative_tolerance=1e-10)

@@ -133,7 +133,7 @@ def _saturate(a):
 
 
 def _dead_zone(a):
-    return np.subtract(a, np.clip(a, -1.0, 1.0))
+    return np.subtract(a, _saturate(a))
 
 
 def _d_add(a, b, out):

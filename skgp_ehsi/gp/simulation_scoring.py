@@ -19,6 +19,7 @@ from joblib import Parallel, delayed
 from .evaluate import evaluate
 from .fitness import Fitness, linear_scaling
 from .lsq import ForwardDifferences, levenberg_marquardt
+from .output_error import simulation_residuals
 from .parallel import FitData, ScoreSettings, basis_evaluator, n_workers, programs_to_score
 from .program import Program
 from .simulation import SimulationData, simulate
@@ -43,14 +44,6 @@ def simulation_loss(
     return fitness.loss(target, outputs, np.ones_like(target))
 
 
-def _residuals(program, intercept, slope, data: SimulationData,
-               engine: str = "numpy") -> np.ndarray | None:
-    result = simulate(program, intercept, slope, data, engine=engine)
-    if result is None:
-        return None
-    return result[0][data.active] - data.target[data.active]
-
-
 def refine_scaling(
     program: Program, intercept: float, slope: float, data: SimulationData, n_iter: int = 3,
     engine: str = "numpy",
@@ -64,7 +57,7 @@ def refine_scaling(
     program diverges there.
     """
     differences = ForwardDifferences(
-        lambda theta: _residuals(program, theta[0], theta[1], data, engine), 1e-6,
+        lambda theta: simulation_residuals(program, data, engine, theta[0], theta[1]), 1e-6,
         np.array([1e-6, 1e-3]))
     theta = levenberg_marquardt(differences.residual, differences.jacobian,
                                 np.array([intercept, slope], dtype=float), n_iter + 1,
