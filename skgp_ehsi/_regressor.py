@@ -26,8 +26,10 @@ from ._results import (
 from ._scaling_terms import supported_scaling
 from ._validation import check_error_is_finite, validate_fit_input, validate_predict_input
 from .gp.evaluate import evaluate, feature_rows
+from .gp.fitness import linear_scaling
 from .gp.parallel import FitData, basis_evaluator
 from .gp.primitives import DEFAULT_FUNCTION_SET
+from .gp.pruning import prune_subtrees
 from .gp.runs import best_run, run_independent
 from .gp.simplify import simplify
 from .gp.terms import prune_terms
@@ -171,10 +173,13 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         The selected program, linear scaling included: its intercept and slope, each unless
         the training data do not support it by the Bayesian information criterion (then 0
         and 1, the other refitted alone), so that a law found exactly on noisy data is not
-        reported with offset and gain fitted to the noise; and simplified without changing
-        its outputs (constant subtrees folded, ``x - x`` and the like removed; see
-        :mod:`skgp_ehsi.gp.simplify`). ``pareto_front_`` lists the programs as scored, both
-        terms included.
+        reported with offset and gain fitted to the noise; simplified without changing its
+        outputs (constant subtrees folded, ``x - x`` and the like removed; see
+        :mod:`skgp_ehsi.gp.simplify`); and pruned of subtrees that do not earn their place
+        (replaced by their mean or by one of their children, chains of constants merged, as
+        long as the training squared error rises by less than 1e-5 of the target's variance
+        and 1 % of its own; see :mod:`skgp_ehsi.gp.pruning`). ``pareto_front_`` lists the
+        programs as scored, both terms included.
     expression_ : str
         ``program_`` as readable text (6 significant digits) with the feature names.
     best_error_ : float
@@ -356,10 +361,16 @@ class GPRegressor(RegressorMixin, BaseEstimator):
             )
         index = select_from_front(front, self.model_selection)
         program, _, intercept, slope = front[index]
+        program = simplify(program)  # the same outputs, without evolution's dead weight
+        pruned = prune_subtrees(program, data.rows, data.y, data.sample_weight,
+                                self.linear_scaling)
+        if pruned is not program and self.linear_scaling:
+            intercept, slope = linear_scaling(evaluate(pruned, data.rows), data.y,
+                                              data.sample_weight)
+        program = pruned
         intercept, slope = supported_scaling(
             evaluate(program, data.rows), data.y, data.sample_weight, intercept, slope
         )
-        program = simplify(program)  # the same outputs, without evolution's dead weight
         if self.max_terms > 1:  # one flat sum, without the terms that do not earn their place
             program = prune_terms(program, None,
                                   basis_evaluator(data.rows, "numpy"), data.y,

@@ -10,6 +10,7 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from skgp_ehsi import PAPER_SETTINGS, FitInterruptedWarning, GPRegressor, make_function
+from skgp_ehsi.gp.evaluate import evaluate, feature_rows
 
 
 @parametrize_with_checks([GPRegressor(population_size=50, generations=15, random_state=0)])
@@ -293,3 +294,19 @@ def test_tournament_size_does_not_bound_a_roulette_population():
     X, y = _x0x1_tanh(20, 12)
     model = GPRegressor(population_size=5, generations=2, random_state=0).fit(X, y)
     assert model.n_generations_ == 2
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_reported_program_is_pruned_within_its_error_budget(seed):
+    # Pruning (skgp_ehsi.gp.pruning) may raise the selected program's training error by 1 %
+    # of it at most, and each scaling term the data do not support may raise it by a factor
+    # n^(1/n) at most (skgp_ehsi._scaling_terms); the report is never larger than the program.
+    rng = np.random.default_rng(seed)
+    X = rng.uniform(-2, 2, (300, 3))
+    y = 1.5 * X[:, 0] - X[:, 1] * np.tanh(2 * X[:, 2]) + 0.3
+    model = GPRegressor(population_size=200, generations=15, random_state=seed).fit(X, y)
+    selected = model.pareto_front_[model.pareto_front_["selected"]]["program"].iloc[0]
+    reported_sse = np.sum((y - model.predict(X)) ** 2)
+    selected_sse = np.sum((y - evaluate(selected, feature_rows(X))) ** 2)
+    assert reported_sse <= selected_sse * 1.01 * y.size ** (2 / y.size) * (1 + 1e-12)
+    assert model.program_.size <= selected.size

@@ -13,16 +13,22 @@ removed without changing a single output bit on finite inputs:
   infinity would have made them NaN).
 
 Nothing is approximated: a term that is merely small, like ``7e-18 * x2``, stays.
+
+:func:`merge_constants` goes one step further, at the price of rounding: a chain of constant
+factors or offsets becomes one constant (``2.2e24 * x / -2.3e23`` becomes ``-9.52 * x``,
+``x / 4`` becomes ``0.25 * x``) and like terms are collected (``x * -1 + 4.7 * x`` becomes
+``3.7 * x``), which changes outputs in their last bits. Its caller
+(:mod:`~skgp_ehsi.gp.pruning`) checks the error before it keeps the result.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .primitives import BUILTIN_PRIMITIVES
+from .primitives import BUILTIN_PRIMITIVES, PROTECTION_THRESHOLD
 from .program import CONSTANT, Program
 
-__all__ = ["simplify"]
+__all__ = ["merge_constants", "simplify"]
 
 # A node: (code, constant, children); leaves have no children.
 _Node = tuple[int, float, tuple]
@@ -57,6 +63,112 @@ def simplify(program: Program) -> Program:
         return program
     return Program(np.array(codes, dtype=np.int32), np.array(constants), program.function_set,
                    validate=False)
+
+
+def merge_constants(program: Program) -> Program:
+    """``program`` with each chain of constant factors, and of constant offsets, made one
+    constant; a division by a constant becomes a product; like terms (``k1 * a + k2 * a``) are
+    collected. Outputs change by rounding only.
+    The result is simplified (:func:`simplify`).
+
+    Parameters
+    ----------
+    program : Program
+
+    Returns
+    -------
+    Program
+        The same object when nothing changed (or ``add`` or ``mul`` is not in its function
+        set).
+
+    Examples
+    --------
+    >>> from skgp_ehsi.gp.parse import parse
+    >>> str(merge_constants(parse("2.5e24 * (x0 * x1) / -1.25e24 + (x0 - 0.5 + 2.0)")))
+    '-2.0 * (x0 * x1) + (x0 + 1.5)'
+    >>> str(merge_constants(parse("(x0 * 4.0) * (0.5 * tanh(x1))")))
+    '2.0 * (x0 * tanh(x1))'
+    """
+    names = program.function_set.names
+    if "add" not in names or "mul" not in names:
+        return program
+    folded = simplify(program)  # constant subtrees folded first: each chain holds leaves
+    node, _ = _read(folded, 0)
+    merged = _merge(node, program.function_set)
+    if merged == node:
+        return folded
+    codes: list[int] = []
+    constants: list[float] = []
+    _write(merged, codes, constants)
+    return simplify(Program(np.array(codes, dtype=np.int32), np.array(constants),
+                            program.function_set, validate=False))
+
+
+def _builtin_name(code: int, function_set) -> str | None:
+    primitive = function_set[code]
+    return primitive.name if BUILTIN_PRIMITIVES.get(primitive.name) == primitive else None
+
+
+def _gain(node: _Node, function_set) -> tuple[float, _Node, int, bool]:
+    """``(k, core, n, divides)`` with ``node = k * core``, ``n`` the constants in ``k`` and
+    ``divides`` whether one of them divides."""
+    code, _, children = node
+    name = _builtin_name(code, function_set) if children else None
+    if name == "mul":
+        left, right = children
+        if _is_constant(left) or _is_constant(right):
+            factor, other = (left[1], right) if _is_constant(left) else (right[1], left)
+            k, core, n, divides = _gain(other, function_set)
+            return factor * k, core, n + 1, divides
+        (k_left, core_left, n_left, div_left), (k_right, core_right, n_right, div_right) = (
+            _gain(left, function_set), _gain(right, function_set))
+        if n_left + n_right:
+            return (k_left * k_right, (code, 0.0, (core_left, core_right)), n_left + n_right,
+                    div_left or div_right)
+    elif name == "div" and _is_constant(children[1]):
+        divisor = children[1][1]
+        if abs(divisor) >= PROTECTION_THRESHOLD:
+            k, core, n, _ = _gain(children[0], function_set)
+            return k / divisor, core, n + 1, True
+    return 1.0, node, 0, False
+
+
+def _offset(node: _Node, function_set) -> tuple[float, _Node, int]:
+    """``(k, core, n)`` with ``node = core + k`` and ``n`` the constants in ``k``."""
+    code, _, children = node
+    name = _builtin_name(code, function_set) if children else None
+    if name in ("add", "sub"):
+        left, right = children
+        sign = 1.0 if name == "add" else -1.0
+        if _is_constant(right):
+            k, core, n = _offset(left, function_set)
+            return k + sign * right[1], core, n + 1
+        if name == "add" and _is_constant(left):
+            k, core, n = _offset(right, function_set)
+            return left[1] + k, core, n + 1
+    return 0.0, node, 0
+
+
+def _merge(node: _Node, function_set) -> _Node:
+    code, _, children = node
+    if not children:
+        return node
+    node = (code, 0.0, tuple(_merge(child, function_set) for child in children))
+    name = _builtin_name(code, function_set)
+    if name in ("add", "sub"):  # like terms: k1 * a + k2 * a is (k1 + k2) * a
+        (k_left, core_left, _, _), (k_right, core_right, _, _) = (
+            _gain(child, function_set) for child in node[2])
+        if core_left == core_right and not _is_constant(core_left):
+            k = k_left + k_right if name == "add" else k_left - k_right
+            if np.isfinite(k):
+                return (function_set.code("mul"), 0.0, (_constant(float(k)), core_left))
+    k, core, n, divides = _gain(node, function_set)
+    if (n >= 2 or divides) and np.isfinite(k):
+        return (function_set.code("mul"), 0.0, (_constant(float(k)), core))
+    k, core, n = _offset(node, function_set)
+    if n >= 2 and np.isfinite(k):
+        return (function_set.code("add"), 0.0, (core, _constant(float(k))))
+    return node
 
 
 def _read(program: Program, start: int) -> tuple[_Node, int]:

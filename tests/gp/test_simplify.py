@@ -6,7 +6,7 @@ from skgp_ehsi.gp.evaluate import evaluate, feature_rows
 from skgp_ehsi.gp.init import TerminalSpec, random_tree
 from skgp_ehsi.gp.parse import parse
 from skgp_ehsi.gp.primitives import BUILTIN_PRIMITIVES, FunctionSet
-from skgp_ehsi.gp.simplify import simplify
+from skgp_ehsi.gp.simplify import merge_constants, simplify
 
 ALL = FunctionSet(tuple(BUILTIN_PRIMITIVES.values()))
 # Few inputs and constants drawn from a handful of values, so that constant subtrees, repeated
@@ -69,3 +69,52 @@ def test_a_program_back_from_a_worker_is_simplified_alike():
     assert copy.function_set[0] is not program.function_set[0]
     assert str(simplify(copy)) == str(simplify(program)) == "x0 - 1.0 + x1"
 
+
+
+# -- merge_constants ----------------------------------------------------------------------------
+EXACT = FunctionSet.from_names(["add", "sub", "mul"])
+
+
+@settings(max_examples=300, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_merged_constants_give_the_same_outputs_where_arithmetic_is_exact(seed):
+    # Powers of two times small integers: every sum and product is exact in binary, so
+    # reassociating the constants changes no bit, and any difference is a wrong rewrite.
+    rng = np.random.default_rng(seed)
+    program = random_tree(rng, int(rng.integers(2, 7)), "grow", EXACT, TERMINALS)
+    constants = program.constants.copy()
+    is_constant = program.codes == -1
+    constants[is_constant] = rng.choice([0.5, -2.0, 4.0, 0.25, 3.0, -1.0],
+                                        size=int(is_constant.sum()))
+    program = type(program)(program.codes, constants, EXACT)
+    merged = merge_constants(program)
+    assert merged.size <= program.size
+    rows = feature_rows(rng.integers(-3, 4, (50, 2)).astype(float))
+    np.testing.assert_array_equal(evaluate(merged, rows), evaluate(program, rows))
+    assert merge_constants(merged) is merged  # nothing left to merge
+
+
+def test_merge_constants_folds_factor_and_offset_chains():
+    cases = {
+        "x0 * 2.0 * (0.5 * tanh(x1))": "x0 * tanh(x1)",
+        "-2.0 * 3.0 * (x0 * -1.0)": "6.0 * x0",
+        "x0 / 4.0": "0.25 * x0",
+        "tanh(8.0 * (x0 / 2.0))": "tanh(4.0 * x0)",
+        "x0 - 0.5 - -0.25 + 2.0": "x0 + 1.75",
+        "0.5 + (x1 + 0.25)": "x1 + 0.75",
+        "x0 * -1.0 + 4.5 * x0": "3.5 * x0",
+        "tanh(x1) - tanh(x1) * 0.25": "0.75 * tanh(x1)",
+    }
+    for text, expected in cases.items():
+        assert str(merge_constants(parse(text))) == expected, text
+
+
+def test_merge_constants_leaves_what_it_cannot_merge_exactly_alone():
+    for text in ("x0 / 1e-09",  # the protected division's region would move
+                 "2.0 * x0 + 3.0",  # one constant per chain already
+                 "x0 / x1 * 3.0",
+                 "3.0 - x0 - 1.0"):  # an offset on the left of a subtraction
+        program = parse(text)
+        assert merge_constants(program) is program, text
+    without_mul = parse("x0 + 1.0 + 2.0", function_set=FunctionSet.from_names(["add", "tanh"]))
+    assert merge_constants(without_mul) is without_mul
