@@ -17,8 +17,11 @@ Methods:
 - **gplearn NARX**, **pyoperon NARX**: each tool's ``SymbolicRegressor`` fitted by the
   one-step error on the ARX regressors (the output and input lags above), with skgp_ehsi's
   default population (500), generations (50) and functions (add, sub, mul, div, tanh), on one
-  core (``benchmarks.tools``), over ``--seeds``; then run free like the others. ``--peers``
-  names them; a tool that is not installed is skipped.
+  core (``benchmarks.tools``), over ``--seeds``; then run free like the others.
+- **mggpy NARX**: mggpy 0.1.0, a multi-gene GP for system identification, with the same
+  population and generations and its own lags and multiple-shooting search
+  (:mod:`benchmarks.mggpy_peer` says how it is run). ``--peers`` names the peers; one that is
+  not installed is skipped.
 - **skgp_ehsi** :class:`~skgp_ehsi.GPSystemIdentifier` at the settings named by ``--settings``
   (the keys of ``SETTINGS``), over ``--seeds``.
 
@@ -52,6 +55,8 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from benchmarks import mggpy_peer  # noqa: E402
+
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 RESULTS = Path(__file__).resolve().parent / "results"
 RECORDS = ("hydraulic_actuator", "ball_beam", "dryer", "flutter", "gas_furnace",
@@ -71,7 +76,7 @@ ARX_ORDERS = {"hydraulic_actuator": (3, 3), "ball_beam": None, "dryer": (8, 10),
 DIVERGED_RANGES = 100.0
 # The one-step NARX peers: the skgp_ehsi defaults' population, generations and functions; the
 # regressors are the ARX ones (x0..x{na-1} the output lags, then the input lags).
-PEER_TOOLS = ("gplearn", "pyoperon")
+PEER_TOOLS = ("gplearn", "pyoperon", "mggpy")
 PEER_POPULATION, PEER_GENERATIONS = 500, 50
 PEER_FUNCTIONS = ("add", "sub", "mul", "div", "tanh")
 # "default": the estimator's defaults (models linear in evolved terms, "auto" lags, free-run
@@ -212,10 +217,18 @@ def arx(name, parts):
 
 def narx_peer(name, parts, tool, seed):
     """``tool`` (gplearn or pyoperon, through ``benchmarks.tools``) fitted by one-step error on
-    the ARX regressors of ``name``, then run free like every other method."""
+    the ARX regressors of ``name``, then run free like every other method; or mggpy
+    (:mod:`benchmarks.mggpy_peer`)."""
     from .tools import fit
 
     na, nb, bound = _orders(name, parts)
+    if tool == "mggpy":  # its own lags and multiple-shooting search (benchmarks.mggpy_peer)
+        result = mggpy_peer.fit_and_simulate(parts, seed, population=PEER_POPULATION,
+                                             generations=PEER_GENERATIONS, bound=bound)
+        y = parts["y_est"]
+        return {"method": "mggpy NARX", "seed": seed,
+                "rms": rms(parts["y_val"], result["simulated"], (y.min(), y.max())),
+                "seconds": result["seconds"], "model": result["model"]}
     matrix, target = _arx_matrix(parts["u_est"], parts["y_est"], na, nb)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -291,7 +304,7 @@ def _versions() -> str:
     from importlib.metadata import PackageNotFoundError, version
 
     found = []
-    for name in ("numpy", "scikit-learn", "numba", "sysidentpy", "gplearn", "pyoperon"):
+    for name in ("numpy", "scikit-learn", "numba", "sysidentpy", "gplearn", "pyoperon", "mggpy"):
         try:
             found.append(f"{name} {version(name)}")
         except PackageNotFoundError:
@@ -356,7 +369,8 @@ def main(argv=None) -> pd.DataFrame:
     records = args.records.split(",")
     seeds = [int(s) for s in args.seeds.split(",")]
     settings = [name for name in args.settings.split(",") if name]
-    peers = [tool for tool in args.peers.split(",") if tool and available().get(tool)]
+    peers = [tool for tool in args.peers.split(",") if tool
+             and (mggpy_peer.available() if tool == "mggpy" else available().get(tool))]
     rows = []
     for name in records:
         parts = load(name)

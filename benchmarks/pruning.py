@@ -16,7 +16,7 @@ Usage::
 
     python -m benchmarks.pruning            # writes benchmarks/results/pruning.md
 
-It takes about 5 minutes on 2 cores.
+It takes about 10 minutes on 2 cores.
 """
 
 from __future__ import annotations

@@ -3,7 +3,8 @@
 After evolution, the lowest-loss programs of the merged Pareto front (and, for term models, the
 model linear in the regressors, so that an evolved model is reported only where it beats it)
 are each made into a whole model (scaling folded in, simplified; for term models, terms that do
-not earn their place pruned by :func:`~skgp_ehsi.gp.terms.prune_terms`), refined by their
+not earn their place pruned by :func:`~skgp_ehsi.gp.terms.prune_terms` and subtrees by
+:func:`~skgp_ehsi.gp.pruning.prune_subtrees`, both on the one-step error), refined by their
 free-run error over the estimation records
 (:func:`~skgp_ehsi.gp.output_error.refine_by_simulation`), and ranked by free-run error: on
 the held-out tail of every record when ``validation_fraction`` is set
@@ -29,6 +30,7 @@ from .gp.holdout import HeldOutScore, held_out_score, select_order
 from .gp.output_error import refine_by_simulation, simulation_sse
 from .gp.parallel import basis_evaluator
 from .gp.program import Program
+from .gp.pruning import prune_subtrees
 from .gp.simplify import simplify
 from .gp.simulation import (
     SimulationLayout,
@@ -119,6 +121,10 @@ def choose_model(
             # the fitness found).
             program = prune_terms(simplify(raw), None, bases, one_step.y,
                                   one_step.sample_weight)
+            pruned = prune_subtrees(program, one_step.rows, one_step.y,
+                                    one_step.sample_weight, linear_scaling=True)
+            if pruned is not program:  # the terms' weights refitted to what is left
+                program = prune_terms(pruned, None, bases, one_step.y, one_step.sample_weight)
         else:
             program = scaled_program(simplify(raw), intercept, slope)
         before = simulation_sse(program, fit_runs, engine)

@@ -150,3 +150,19 @@ def test_the_identifier_reports_what_the_one_standard_error_rule_ranked(record):
     assert chosen["size"] == near["size"].min()
     with pytest.raises(ValueError, match="selection_rule"):
         GPSystemIdentifier(selection_rule="smallest").fit(u, y)
+
+
+def test_a_term_models_dead_weight_is_pruned_before_the_ranking(record):
+    u, y = record(240)
+    layout = SimulationLayout(n_inputs=1, increment=False)
+    bloated = parse("0.9 * x0 + 0.1 * tanh(2.0 * x1 + x0 * -1e-111) + x1 * (x0 * 1e-12)",
+                    ["x0", "x1"], FS)
+    choice = choose_model([(bloated, 0.1, 0.0, 1.0)], [_trajectory(u, y)], None, layout,
+                          max_terms=3, refine=False, divergence_margin=1.0, engine="numpy",
+                          random_state=np.random.default_rng(0), selection_rule="lowest_error")
+    assert choice.rows[0]["size"] < bloated.size
+    # Left: the intercept of the least-squares weights (zero up to rounding here), the two
+    # weights and the gain inside tanh.
+    constants = np.sort(np.abs(choice.program.constants[choice.program.codes == -1]))
+    assert constants.size == 4 and constants[0] < 1e-12
+    np.testing.assert_allclose(constants[1:], [0.1, 0.9, 2.0], rtol=1e-9)

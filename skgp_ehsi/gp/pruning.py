@@ -69,7 +69,8 @@ def prune_subtrees(
     Returns
     -------
     Program
-        Smaller than the given one, or the given one itself when nothing was pruned.
+        Never larger than the given one (a division by a constant may become a product of
+        the same size); the given one itself when nothing changed.
 
     Examples
     --------
@@ -96,7 +97,7 @@ def prune_subtrees(
         if candidate == pruned:
             break
         pruned = candidate
-    return pruned if pruned.size < program.size else program
+    return program if pruned == program else pruned
 
 
 class _Scorer:
