@@ -26,6 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._results import scaled_program
+from .gp.evaluate import evaluate
+from .gp.fitness import linear_scaling
 from .gp.holdout import HeldOutScore, held_out_score, select_order
 from .gp.output_error import refine_by_simulation, simulation_sse
 from .gp.parallel import basis_evaluator
@@ -123,8 +125,11 @@ def choose_model(
                                   one_step.sample_weight)
             pruned = prune_subtrees(program, one_step.rows, one_step.y,
                                     one_step.sample_weight, linear_scaling=True)
-            if pruned is not program:  # the terms' weights refitted to what is left
-                program = prune_terms(pruned, None, bases, one_step.y, one_step.sample_weight)
+            if pruned is not program:  # scaled as it was scored, then the weights refitted
+                scaling = linear_scaling(evaluate(pruned, one_step.rows), one_step.y,
+                                         one_step.sample_weight)
+                program = prune_terms(scaled_program(pruned, *scaling), None, bases,
+                                      one_step.y, one_step.sample_weight)
         else:
             program = scaled_program(simplify(raw), intercept, slope)
         before = simulation_sse(program, fit_runs, engine)

@@ -5,6 +5,7 @@ import pytest
 
 from skgp_ehsi import GPSystemIdentifier
 from skgp_ehsi._identifier_selection import SELECTION_RULES, choose_model, split_tails
+from skgp_ehsi.gp.evaluate import evaluate
 from skgp_ehsi.gp.parse import parse
 from skgp_ehsi.gp.primitives import FunctionSet
 from skgp_ehsi.gp.simulation import SimulationLayout, Trajectory
@@ -166,3 +167,19 @@ def test_a_term_models_dead_weight_is_pruned_before_the_ranking(record):
     constants = np.sort(np.abs(choice.program.constants[choice.program.codes == -1]))
     assert constants.size == 4 and constants[0] < 1e-12
     np.testing.assert_allclose(constants[1:], [0.1, 0.9, 2.0], rtol=1e-9)
+
+
+def test_a_pruned_candidate_keeps_its_scaling_when_one_term_is_left(record):
+    # Pruning may hoist "0.92 * x0" to "x0" (the scaling absorbs the weight); the reported
+    # model must carry a weight and an intercept back: it is at least as close one step ahead
+    # as the least-squares line in x0.
+    u, y = record(240)
+    layout = SimulationLayout(n_inputs=1, increment=False)
+    bloated = parse("0.05 + 0.92 * x0 + tanh(x0 * 1e-15)", ["x0", "x1"], FS)
+    choice = choose_model([(bloated, 0.1, 0.0, 1.0)], [_trajectory(u, y)], None, layout,
+                          max_terms=3, refine=False, divergence_margin=1.0, engine="numpy",
+                          random_state=np.random.default_rng(0), selection_rule="lowest_error")
+    assert choice.rows[0]["size"] < bloated.size
+    line = np.polyval(np.polyfit(y[:-1], y[1:], 1), y[:-1])
+    reported = evaluate(choice.program, np.vstack([y[:-1], u[:-1, 0]]))
+    assert np.sum((y[1:] - reported) ** 2) <= np.sum((y[1:] - line) ** 2) * (1 + 1e-9)
