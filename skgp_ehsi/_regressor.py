@@ -362,19 +362,21 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         index = select_from_front(front, self.model_selection)
         program, _, intercept, slope = front[index]
         program = simplify(program)  # the same outputs, without evolution's dead weight
-        pruned = prune_subtrees(program, data.rows, data.y, data.sample_weight,
-                                self.linear_scaling)
-        if pruned is not program and self.linear_scaling:
+        # A term model's weights are refitted below: it is pruned as if linearly scaled.
+        scaled = self.linear_scaling or self.max_terms > 1
+        pruned = prune_subtrees(program, data.rows, data.y, data.sample_weight, scaled)
+        if pruned is not program and scaled:
             intercept, slope = linear_scaling(evaluate(pruned, data.rows), data.y,
                                               data.sample_weight)
         program = pruned
+        if self.max_terms > 1:  # one flat sum, without the terms that do not earn their place
+            program = prune_terms(scaled_program(program, intercept, slope), None,
+                                  basis_evaluator(data.rows, "numpy"), data.y,
+                                  data.sample_weight)
+            intercept, slope = 0.0, 1.0  # in the weights now
         intercept, slope = supported_scaling(
             evaluate(program, data.rows), data.y, data.sample_weight, intercept, slope
         )
-        if self.max_terms > 1:  # one flat sum, without the terms that do not earn their place
-            program = prune_terms(program, None,
-                                  basis_evaluator(data.rows, "numpy"), data.y,
-                                  data.sample_weight)
         self.program_ = scaled_program(program, intercept, slope)
         # Kept for the JSON export, which records the scaling apart from the program.
         self._linear_scaling = (program, float(intercept), float(slope))

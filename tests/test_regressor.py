@@ -296,15 +296,18 @@ def test_tournament_size_does_not_bound_a_roulette_population():
     assert model.n_generations_ == 2
 
 
+@pytest.mark.parametrize("max_terms", [1, 4])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_the_reported_program_is_pruned_within_its_error_budget(seed):
+def test_the_reported_program_is_pruned_within_its_error_budget(seed, max_terms):
     # Pruning (skgp_ehsi.gp.pruning) may raise the selected program's training error by 1 %
     # of it at most, and each scaling term the data do not support may raise it by a factor
-    # n^(1/n) at most (skgp_ehsi._scaling_terms); the report is never larger than the program.
+    # n^(1/n) at most (skgp_ehsi._scaling_terms); the refitted weights of a term model only
+    # lower it. The report is never larger than the program.
     rng = np.random.default_rng(seed)
     X = rng.uniform(-2, 2, (300, 3))
     y = 1.5 * X[:, 0] - X[:, 1] * np.tanh(2 * X[:, 2]) + 0.3
-    model = GPRegressor(population_size=200, generations=15, random_state=seed).fit(X, y)
+    model = GPRegressor(population_size=200, generations=15, max_terms=max_terms,
+                        random_state=seed).fit(X, y)
     selected = model.pareto_front_[model.pareto_front_["selected"]]["program"].iloc[0]
     reported_sse = np.sum((y - model.predict(X)) ** 2)
     selected_sse = np.sum((y - evaluate(selected, feature_rows(X))) ** 2)
