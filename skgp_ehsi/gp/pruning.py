@@ -15,10 +15,14 @@ its mean (a training R² lower by at most ``tolerance``, the budget of the terms
 linear-in-parameters model, :data:`~skgp_ehsi.gp.terms.PRUNE_TOLERANCE`), and by at most
 ``relative_tolerance`` times the unpruned program's own error. The second bound matters for
 near-exact fits: a term worth 1e-6 of the variance is noise on most data, but not when the
-model's error is 1e-7 of it. Larger subtrees
-are tried first (prefix order), so one replacement can remove a whole branch. Chains of
-constants are then merged (:func:`~skgp_ehsi.gp.simplify.merge_constants`: ``2.2e24 * x /
--2.3e23`` becomes ``-9.52 * x``), within the same budget.
+model's error is 1e-7 of it. Larger subtrees are tried first (prefix order), so one
+replacement can remove a whole branch. Chains of constants are then merged
+(:func:`~skgp_ehsi.gp.simplify.merge_constants`: ``2.2e24 * x / -2.3e23`` becomes ``-9.52 *
+x``), within the same budget.
+
+Each candidate is evaluated whole, so the cost grows with the square of the program's size
+(times the samples): small for programs within the default ``max_size`` of
+:class:`~skgp_ehsi.GPRegressor` (50 nodes), large for programs of hundreds of nodes.
 """
 
 from __future__ import annotations
