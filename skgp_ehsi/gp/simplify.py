@@ -55,14 +55,8 @@ def simplify(program: Program) -> Program:
     'x0'
     """
     node, _ = _read(program, 0)
-    simplified = _simplify(node, program.function_set)
-    codes: list[int] = []
-    constants: list[float] = []
-    _write(simplified, codes, constants)
-    if len(codes) == program.size:
-        return program
-    return Program(np.array(codes, dtype=np.int32), np.array(constants), program.function_set,
-                   validate=False)
+    simplified = _program(_simplify(node, program.function_set), program.function_set)
+    return program if simplified.size == program.size else simplified
 
 
 def merge_constants(program: Program) -> Program:
@@ -95,17 +89,21 @@ def merge_constants(program: Program) -> Program:
     folded = simplify(program)  # constant subtrees folded first: each chain holds leaves
     node, _ = _read(folded, 0)
     merged = _merge(node, program.function_set)
-    if merged == node:
-        return folded
+    return folded if merged == node else simplify(_program(merged, program.function_set))
+
+
+def _program(node: _Node, function_set) -> Program:
     codes: list[int] = []
     constants: list[float] = []
-    _write(merged, codes, constants)
-    return simplify(Program(np.array(codes, dtype=np.int32), np.array(constants),
-                            program.function_set, validate=False))
+    _write(node, codes, constants)
+    return Program(np.array(codes, dtype=np.int32), np.array(constants), function_set,
+                   validate=False)
 
 
 def _builtin_name(code: int, function_set) -> str | None:
+    """The name of a built-in primitive, None for a custom one."""
     primitive = function_set[code]
+    # Equality, not identity: a program back from a joblib worker holds unpickled copies.
     return primitive.name if BUILTIN_PRIMITIVES.get(primitive.name) == primitive else None
 
 
@@ -208,9 +206,8 @@ def _simplify(node: _Node, function_set) -> _Node:
             value = float(primitive.function(*(child[1] for child in children)))
         if np.isfinite(value):
             return _constant(value)
-    name = primitive.name
-    # Equality, not identity: a program back from a joblib worker holds unpickled copies.
-    if len(children) != 2 or BUILTIN_PRIMITIVES.get(name) != primitive:
+    name = _builtin_name(code, function_set)
+    if len(children) != 2 or name is None:
         return (code, 0.0, children)
     left, right = children
     if name == "add":
