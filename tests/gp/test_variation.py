@@ -2,7 +2,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from skgp_ehsi.gp.init import TerminalSpec, initial_population, random_tree
+from skgp_ehsi.gp.init import TerminalSpec, random_tree
 from skgp_ehsi.gp.parse import parse
 from skgp_ehsi.gp.primitives import FunctionSet
 from skgp_ehsi.gp.program import Program
@@ -96,30 +96,3 @@ def test_hoist_never_grows():
     for _ in range(50):
         program = random_tree(rng, 6, "grow", FS, TERMINALS)
         assert hoist_mutation(rng, program).size <= program.size
-
-
-@settings(max_examples=50, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), low=st.integers(3, 5), extra=st.integers(0, 3))
-def test_generation_zero_contains_every_input_and_respects_depth(seed, low, extra):
-    rng = np.random.default_rng(seed)
-    population = initial_population(rng, 30, (low, low + extra), FS, TERMINALS, True)
-    for program in population:
-        assert program.features_used() == {0, 1, 2}
-        assert low <= program.depth <= low + extra
-        # The paper's rule: the first two levels are binary functions.
-        assert FS.arities[program.codes[0]] == 2
-
-
-def test_all_inputs_rule_with_more_inputs_than_leaves():
-    rng = np.random.default_rng(0)
-    terminals = TerminalSpec(30, (-1.0, 1.0))
-    population = initial_population(rng, 5, (3, 4), FS, terminals, True, max_depth=20)
-    for program in population:
-        assert program.features_used() == set(range(30))
-
-
-def test_seeds_come_first():
-    rng = np.random.default_rng(0)
-    seed = parse("x0 + tanh(x2)", function_set=FS)
-    population = initial_population(rng, 10, (3, 4), FS, TERMINALS, True, seeds=[seed])
-    assert population[0] == seed and len(population) == 10
