@@ -13,17 +13,17 @@ The simulation error is measured by multiple shooting: the record is cut into se
 the full free run. A trajectory that leaves a band around the measured range is held at the
 band edge, which keeps residuals finite (large) for the optimiser instead of NaN.
 
-Two engines step the model, as in the GP engine: where numba is installed and the program has
-built-in primitives only, the stepping loop of :func:`skgp_ehsi.gp.simulation.simulate` in
-one compiled call per parameter vector; otherwise a numpy loop in which every segment and
-every finite-difference perturbation of the constants advance together, one vectorised
-evaluation per time step. They agree to rounding (the compiled ``tanh`` and the speed filter's
-operation order differ in the last bits), so a refit may end a few ulps apart between them.
+The model is stepped by the engine's simulation loop, :func:`skgp_ehsi.gp.simulation.simulate`,
+the one that scores and refines :class:`~skgp_ehsi.GPSystemIdentifier`'s models: where numba is
+installed and the program has built-in primitives only, compiled, one call per parameter
+vector; otherwise in numpy, where every segment and every finite-difference perturbation of
+the constants advance together (the constants enter as parameter rows,
+:func:`~skgp_ehsi.gp.simulation.constants_as_features`), one vectorised evaluation per time
+step. They agree to rounding (the compiled ``tanh`` differs in the last bits), so a refit may
+end apart between them: the least-squares path amplifies the last bits.
 """
 
 from __future__ import annotations
-
-from collections.abc import Callable
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -32,48 +32,14 @@ from threadpoolctl import threadpool_limits  # a dependency of scikit-learn
 from ..dynamics.derivative import speed_step
 from ..gp import compiled
 from ..gp.program import CONSTANT, Program
-from ..gp.simulation import SimulationData, SimulationLayout, simulate
+from ..gp.simulation import (
+    SimulationData,
+    SimulationLayout,
+    constants_as_features,
+    simulate,
+)
 
-__all__ = ["RefinementProblem", "compile_program", "refine_program"]
-
-
-def compile_program(program: Program) -> Callable[[np.ndarray, list], np.ndarray]:
-    """The program as one nested call ``f(rows, constants)``, built once per program.
-
-    ``rows[j]`` is feature ``j`` and ``constants[i]`` the ``i``-th constant node in prefix
-    order, each a scalar or an array (one column per parameter vector). The simulation calls
-    the program once per time step on tiny arrays, so walking the prefix code each time (stack
-    pushes and pops, one Python step per node) would cost more than the arithmetic itself.
-    """
-    codes = program.codes
-    primitives = program.function_set.primitives
-    position = 0
-    n_constants = 0
-
-    # Nested closures, one per node, instead of generated source text: nothing is ever
-    # eval'ed, and the per-step cost is one Python call per node with no stack bookkeeping.
-    def build() -> Callable:
-        nonlocal position, n_constants
-        code = int(codes[position])
-        position += 1
-        if code == CONSTANT:
-            index = n_constants
-            n_constants += 1
-            return lambda r, c: c[index]
-        if code < 0:
-            feature = -code - 2
-            return lambda r, c: r[feature]
-        function = primitives[code].function
-        children = [build() for _ in range(primitives[code].arity)]
-        if len(children) == 1:
-            (only,) = children
-            return lambda r, c: function(only(r, c))
-        if len(children) == 2:
-            first, second = children
-            return lambda r, c: function(first(r, c), second(r, c))
-        return lambda r, c: function(*(child(r, c) for child in children))
-
-    return build()
+__all__ = ["RefinementProblem", "refine_program"]
 
 
 class RefinementProblem:
@@ -123,52 +89,46 @@ class RefinementProblem:
                              "this function set has a custom one.")
         return usable
 
-    def _segments(self) -> SimulationData:
-        """The segments as :func:`~skgp_ehsi.gp.simulation.simulate` reads them: position,
-        its filtered speed and the command (the features x1, x2, x3)."""
-        n_segments = self.starts.size
+    def _segments(self, copies: int) -> SimulationData:
+        """The segments as :func:`~skgp_ehsi.gp.simulation.simulate` reads them (position,
+        its filtered speed and the command: the features x1, x2, x3), all of them ``copies``
+        times over."""
+        n_segments = self.starts.size * copies
         layout = SimulationLayout(n_inputs=1, n_derivatives=1,
                                   sampling_period=self.sampling_period, alpha=self.alpha,
                                   derivative_step=speed_step)
         return SimulationData(
-            layout, np.ascontiguousarray(self.commands.T[:, None, :]),
-            self.position[self.starts], np.empty((0, n_segments)),
-            self.speed[self.starts][None, :], self.measured.T,
+            layout, np.ascontiguousarray(np.tile(self.commands.T[:, None, :], copies)),
+            np.tile(self.position[self.starts], copies), np.empty((0, n_segments)),
+            np.tile(self.speed[self.starts], copies)[None, :], np.tile(self.measured.T, copies),
             np.ones((self.horizon, n_segments), dtype=bool), *self.band,
-            np.zeros(n_segments, dtype=int), self.starts,
+            np.zeros(n_segments, dtype=int), np.tile(self.starts, copies),
         )
 
     def simulate(self, program: Program, thetas: np.ndarray) -> np.ndarray:
-        """Positions of every segment for every parameter vector: (n_thetas, n_segments, h)."""
+        """Positions of every segment for every parameter vector: (n_thetas, n_segments, h).
+
+        The engine's one stepping loop, :func:`~skgp_ehsi.gp.simulation.simulate`, with
+        ``hold_at_band``: outside the band (or NaN) a trajectory is held at the edge, a large
+        but finite residual that tells the optimiser "worse" where NaN would stop it. The
+        compiled loop runs one parameter vector per call; numpy runs them all in one pass,
+        each segment once per vector, the constants as parameter rows.
+        """
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
-        n_thetas, n_segments = thetas.shape[0], self.starts.size
         if self._uses_compiled(program):
-            segments = self._segments()
+            segments = self._segments(1)
             runs = [simulate(program.with_constants(theta), 0.0, 1.0, segments,
                              stop_on_divergence=False, hold_at_band=True, engine="compiled")[0]
                     for theta in thetas]
             return np.stack([run.T for run in runs])
-        width = n_thetas * n_segments
-        f = compile_program(program)
-        # Column order: theta-major, then segment.
-        constants = [np.repeat(column, n_segments) for column in thetas.T]
-        commands = np.tile(self.commands.T, (1, n_thetas))  # (horizon, width)
-        p = np.tile(self.position[self.starts], n_thetas)
-        v = np.tile(self.speed[self.starts], n_thetas)
-        low, high = self.band
-        keep, gain = self.alpha, (1.0 - self.alpha) / self.sampling_period
-        out = np.empty((self.horizon, width))
-        with np.errstate(all="ignore"):
-            for step in range(self.horizon):
-                nxt = p + np.broadcast_to(f((p, v, commands[step]), constants), (width,))
-                # Outside the band (or NaN: fmax drops it) the trajectory is held at the edge:
-                # a large but finite residual that tells the optimiser "worse", where NaN
-                # would stop it.
-                nxt = np.fmin(np.fmax(nxt, low), high)
-                v = keep * v + gain * (nxt - p)
-                p = nxt
-                out[step] = p
-        return out.T.reshape(n_thetas, n_segments, self.horizon)
+        n_thetas, n_segments = thetas.shape[0], self.starts.size
+        segments = self._segments(n_thetas)
+        lifted = constants_as_features(program, segments.layout.n_features)
+        # Columns theta-major, then segment, as _segments tiles them.
+        parameters = np.repeat(thetas.T, n_segments, axis=1)
+        outputs = simulate(lifted, 0.0, 1.0, segments, stop_on_divergence=False,
+                           hold_at_band=True, parameters=parameters)[0]
+        return outputs.T.reshape(n_thetas, n_segments, self.horizon)
 
     def residuals(self, program: Program, thetas: np.ndarray) -> np.ndarray:
         """Simulated minus measured, flattened per parameter vector: (n_thetas, n_residuals)."""
@@ -209,9 +169,9 @@ def refine_program(program: Program, problem: RefinementProblem, max_nfev: int =
     cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
     def evaluate(theta):
-        # The perturbed trajectories ride along in the same vectorised pass as the nominal
-        # one, nearly for free, so each residual evaluation also stores its Jacobian, which
-        # least_squares asks for at the same point right after.
+        # The perturbed trajectories are simulated in the same call as the nominal one, so
+        # each residual evaluation also stores its Jacobian, which least_squares asks for at
+        # the same point right after.
         key = theta.tobytes()
         if key not in cache:
             cache.clear()

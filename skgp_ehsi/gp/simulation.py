@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .codes import CONSTANT, feature_code
 from .evaluate import evaluate
 from .parallel import FitData
 from .program import Program
@@ -38,6 +39,7 @@ __all__ = [
     "SimulationData",
     "SimulationLayout",
     "Trajectory",
+    "constants_as_features",
     "make_simulation_data",
     "one_step_data",
     "output_band",
@@ -258,6 +260,7 @@ def simulate(
     stop_on_divergence: bool = True,
     hold_at_band: bool = False,
     engine: str = "numpy",
+    parameters: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """Run all segments of ``data`` on the scaled program ``intercept + slope * program``.
 
@@ -271,16 +274,26 @@ def simulate(
     runs this whole loop in one call of :func:`~skgp_ehsi.gp.compiled.simulate_segments`
     where the program's primitives and the layout's derivative filter allow; otherwise, and
     with the numpy engine, it runs here.
+
+    ``parameters`` (n_parameters, S), if given, are rows read after the layout's features
+    (feature ``n_features + i`` is row ``i``, the same in every step): a program whose
+    constants are such features (:func:`constants_as_features`) then steps one parameter
+    vector per segment, so that many vectors advance in one vectorised pass (the finite
+    differences of an output-error fit). Those runs are numpy's.
     """
     layout = data.layout
-    if engine == "compiled" and _compiled_simulation_applies(program, layout):
+    if (engine == "compiled" and parameters is None
+            and _compiled_simulation_applies(program, layout)):
         from .compiled import simulate_segments
 
         return simulate_segments(program, intercept, slope, data, stop_on_divergence,
                                  hold_at_band)
     n_derivatives, P, S = layout.n_derivatives, layout.output_lags, data.n_segments
     step_filter = layout.derivative_step
-    rows = np.empty((layout.n_features, S))
+    n_parameters = 0 if parameters is None else parameters.shape[0]
+    rows = np.empty((layout.n_features + n_parameters, S))
+    if n_parameters:
+        rows[layout.n_features:] = parameters
     input_slots, lag_slot = layout.input_slots, layout.lag_slot
     y, lags, derivatives = data.y0.copy(), data.y_lags.copy(), data.derivatives0.copy()
     outputs = np.full((data.horizon, S), np.nan)
@@ -323,6 +336,24 @@ def simulate(
             y = following
             outputs[j] = np.where(alive, following, np.nan)
     return outputs, diverged_at
+
+
+def constants_as_features(program: Program, first_feature: int) -> Program:
+    """``program`` with its ``k``-th constant node (prefix order) read from feature
+    ``first_feature + k`` instead, for :func:`simulate`'s ``parameters``.
+
+    Examples
+    --------
+    >>> from skgp_ehsi.gp.parse import parse
+    >>> from skgp_ehsi.gp.primitives import FunctionSet
+    >>> program = parse("0.5 * x0 + 2.0", ["x0"], FunctionSet.from_names(["add", "mul"]))
+    >>> str(constants_as_features(program, 1))
+    'x1 * x0 + x2'
+    """
+    is_constant = program.codes == CONSTANT
+    codes = program.codes.copy()
+    codes[is_constant] = feature_code(first_feature + np.arange(int(is_constant.sum())))
+    return Program(codes, np.zeros(codes.size), program.function_set)
 
 
 def _compiled_simulation_applies(program: Program, layout: SimulationLayout) -> bool:

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from skgp_ehsi.dynamics import filter_coefficient
-from skgp_ehsi.experiment._refine import RefinementProblem, compile_program, refine_program
+from skgp_ehsi.experiment._refine import RefinementProblem, refine_program
 from skgp_ehsi.gp.evaluate import evaluate
 from skgp_ehsi.gp.parse import parse
 from skgp_ehsi.gp.primitives import FunctionSet
@@ -36,11 +36,16 @@ def record():
     return position, speed, command
 
 
-def test_compiled_program_matches_the_engine():
-    program = parse("tanh(x1 * 2.5 - x3) + 0.3 * x2 * x2 - 1.5", NAMES, FUNCTIONS)
-    rows = np.random.default_rng(1).normal(size=(3, 50))
-    constants = list(program.constants[program.codes == -1])
-    assert np.allclose(compile_program(program)(rows, constants), evaluate(program, rows))
+@pytest.mark.parametrize("horizon", [599, 37])
+def test_numpy_runs_every_parameter_vector_as_alone(record, horizon):
+    position, speed, command = record
+    problem = RefinementProblem(position, speed, command, DT, ALPHA, horizon, "numpy")
+    program = parse(TRUE, NAMES, FUNCTIONS)
+    theta = program.constants[program.codes == -1]
+    thetas = np.array([theta, 1.3 * theta, 50 * theta])
+    together = problem.simulate(program, thetas)
+    for k, vector in enumerate(thetas):
+        np.testing.assert_array_equal(together[k], problem.simulate(program, vector)[0])
 
 
 @ENGINES

@@ -14,6 +14,7 @@ from skgp_ehsi.gp.evolution import evolve
 from skgp_ehsi.gp.fitness import BUILTIN_METRICS
 from skgp_ehsi.gp.parse import parse
 from skgp_ehsi.gp.simulation import (
+    constants_as_features,
     make_simulation_data,
     one_step_data,
     simulate,
@@ -133,6 +134,22 @@ def test_a_held_nan_goes_to_the_lower_edge(engine):
     moving = data.y0 != 0.0
     assert moving.any() and np.all(diverged_at == -1)
     np.testing.assert_array_equal(outputs[:, moving][data.active[:, moving]], data.lower)
+
+
+def test_parameter_rows_step_each_segment_with_its_own_constants():
+    p, _, u = plant(200, 7)
+    data = make_simulation_data([trajectory(p, u)], layout(), 40)
+    program = parse("0.01 * (0.6 * x1 + 1.5 * x2 - 2 * x0) / (x0 - 0.3)", names(3))
+    constants = program.constants[program.codes == -1]
+    vectors = [constants, 1.7 * constants, -40.0 * constants]
+    lifted = constants_as_features(program, data.layout.n_features)
+    for vector in vectors:
+        alone = simulate(program.with_constants(vector), 0.0, 1.0, data,
+                         stop_on_divergence=False)
+        rows = np.repeat(vector[:, None], data.n_segments, axis=1)
+        batched = simulate(lifted, 0.0, 1.0, data, stop_on_divergence=False, parameters=rows)
+        np.testing.assert_array_equal(batched[0], alone[0])
+        np.testing.assert_array_equal(batched[1], alone[1])
 
 
 def test_evolve_accepts_a_scorer_factory():
