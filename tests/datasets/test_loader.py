@@ -1,9 +1,8 @@
-"""The bundled actuator records: reproducibility, loader conventions, usefulness."""
+"""The bundled actuator records: loader conventions, usefulness (the recipe: test_make_bundled)."""
 
 from __future__ import annotations
 
 import re
-from importlib import resources
 
 import numpy as np
 import pandas as pd
@@ -11,12 +10,7 @@ import pytest
 from sklearn.utils import Bunch
 
 from skgp_ehsi.datasets import ArmParameters, load_actuator, load_actuator_records
-from skgp_ehsi.datasets._make_bundled import (
-    SHIPPED_COLUMNS,
-    make_bundled_commands,
-    make_bundled_records,
-    record_bytes,
-)
+from skgp_ehsi.datasets._make_bundled import SHIPPED_COLUMNS, make_bundled_commands
 from skgp_ehsi.dynamics.derivative import derive_speed
 
 NAMES = ("train", "validation_1", "validation_2")
@@ -26,24 +20,6 @@ P = ArmParameters()
 @pytest.fixture(scope="module")
 def shipped():
     return load_actuator_records()
-
-
-@pytest.fixture(scope="module")
-def regenerated():
-    return make_bundled_records()
-
-
-def test_recipe_regenerates_the_shipped_files_exactly(shipped, regenerated):
-    assert set(shipped) == set(regenerated) == set(NAMES)
-    for name in NAMES:
-        assert tuple(shipped[name].columns) == SHIPPED_COLUMNS
-        for column in SHIPPED_COLUMNS:
-            assert np.array_equal(shipped[name][column].to_numpy(),
-                                  regenerated[name][column].to_numpy()), (name, column)
-        # Byte for byte too: the gzip is deterministic (no time stamp, no file name).
-        source = resources.files("skgp_ehsi.datasets").joinpath(
-            "data", f"actuator_{name}.csv.gz")
-        assert source.read_bytes() == record_bytes(regenerated[name]), name
 
 
 def test_records_are_logged_consistently(shipped):

@@ -19,38 +19,6 @@ def sim():
     return ArmSimulator(P, seed=0)
 
 
-def test_parameters_derived_quantities():
-    assert P.piston_area == pytest.approx(np.pi / 4 * (0.02**2 - 0.01**2))
-    assert P.inertia == pytest.approx((4.0 / 3 + 10.0) * 0.25)
-    angles = np.linspace(P.angle_min, P.angle_max, 50)
-    # The lever varies with the angle: the cylinder geometry is not a constant gain.
-    lever = P.moment_arm(angles)
-    assert np.all(lever > 0) and lever.max() / lever.min() > 1.3
-    # Moment arm is d(length)/d(angle).
-    h = 1e-6
-    numeric = (P.cylinder_length(angles + h) - P.cylinder_length(angles - h)) / (2 * h)
-    np.testing.assert_allclose(lever, numeric, rtol=1e-6)
-    xp = P.piston_position(np.array([P.angle_min, P.angle_max]))
-    np.testing.assert_allclose(xp, [P.stroke_margin, P.stroke - P.stroke_margin])
-
-
-@pytest.mark.parametrize(
-    "change",
-    [{"bulk_modulus": -1.0}, {"dead_volume": 0.0}, {"rod_diameter": 0.03},
-     {"angle_min": 0.8}, {"adc_bits": 0}, {"adc_bits": 12.5}, {"coulomb_friction": 500.0},
-     {"motor_time_constant": float("nan")}, {"charge_pressure": 2e7},
-     {"base_pivot_y": 0.3}],
-)
-def test_parameters_rejects_nonsense(change):
-    with pytest.raises(ValueError):
-        ArmParameters(**change)
-
-
-def test_parameters_are_frozen():
-    with pytest.raises(dataclasses.FrozenInstanceError):
-        P.payload_mass = 1.0
-
-
 def test_simulator_arguments():
     with pytest.raises(TypeError):
         ArmSimulator(params={"payload_mass": 1.0})

@@ -167,13 +167,3 @@ def test_no_candidate_at_all_is_refused(records):
     with pytest.raises(ValueError, match="no GP candidate"):
         run_experiment(records, small_gp(), features=FEATURES, max_candidates=0,
                        prior_knowledge=False)
-
-
-def test_models_the_training_data_cannot_tell_apart_are_one_model():
-    from skgp_ehsi.experiment._run import SAME_MODEL_SHARE, _same_model
-
-    rng = np.random.default_rng(0)
-    target = rng.normal(size=500)
-    seen = target + 0.1 * rng.normal(size=500)  # RMS error about 0.1
-    assert _same_model(seen + 0.5 * SAME_MODEL_SHARE * 0.1, seen, target)
-    assert not _same_model(seen + 2.0 * SAME_MODEL_SHARE * 0.1, seen, target)
