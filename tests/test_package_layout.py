@@ -1,5 +1,6 @@
-"""The package's layout rules: every module says its job, and no module reads another's
-private names (beyond the estimators' persistence hooks and the APIs of other libraries)."""
+"""The package's layout rules: every module says its job and has a test file of its own, and
+no module reads another's private names (beyond the estimators' persistence hooks and the APIs
+of other libraries)."""
 
 import ast
 from pathlib import Path
@@ -46,6 +47,20 @@ def _foreign_private_reads(tree: ast.AST) -> list[tuple[int, str]]:
 def test_every_module_states_its_job():
     missing = [str(p.relative_to(PACKAGE)) for p in _modules()
                if not (ast.get_docstring(ast.parse(p.read_text(encoding="utf-8"))) or "").strip()]
+    assert missing == []
+
+
+def test_every_module_has_a_test_file_that_mirrors_it():
+    # skgp_ehsi/gp/_kernels.py -> tests/gp/test_kernels.py; __main__.py -> tests/test_main.py
+    tests = PACKAGE.parent / "tests"
+    missing = []
+    for path in _modules():
+        if path.name == "__init__.py":
+            continue
+        relative = path.relative_to(PACKAGE)
+        mirror = tests / relative.parent / f"test_{relative.stem.strip('_')}.py"
+        if not mirror.is_file():
+            missing.append(str(relative))
     assert missing == []
 
 
