@@ -1,17 +1,10 @@
 """``output_lags="auto"`` / ``input_lags="auto"`` / ``speed="auto"``: orders from a blocked
 free-run check.
 
-For every structure tried (a speed option and a pair of lags), a check model is fitted on the
-first half of every estimation record and simulated in free run on the second half, and the
-other way round. The check model is linear in the identifier's own regressors (the output, its
-derivatives, the inputs and the lags, with an intercept) plus the pairwise products of those
-regressors (squares included) that orthogonal forward selection keeps, by least squares: a
-product enters when it lowers the one-step residual sum of squares by more than ``2 ln M``
-residual variances, ``M`` the number of candidate products (the risk inflation criterion of
-Foster & George 1994, which pays for picking the best of ``M``). A linear model cannot tell
-which lags a nonlinear plant needs: on the coupled drives, whose sensor sees the speed's
-absolute value, every input lag left the linear check's score flat, while the evolved models
-used them. The score is the mean of the
+For every structure tried (a speed option and a pair of lags), a model linear in the
+identifier's own regressors (the output, its derivatives, the inputs and the lags, with an
+intercept, by least squares) is fitted on the first half of every estimation record and
+simulated in free run on the second half, and the other way round. The score is the mean of the
 two RMS errors (a diverged run, or a structure with fewer than ``ROWS_PER_PARAMETER`` rows
 per parameter in a half, scores infinity). The structure kept is the smallest (fewest
 regressors of the output and its lags, derivatives included, plus input lags; then, at equal
@@ -28,16 +21,15 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
-from .gp.codes import feature_code
 from .gp.output_error import simulation_sse
 from .gp.parallel import basis_evaluator
 from .gp.primitives import FunctionSet
 from .gp.program import Program
 from .gp.simulation import SimulationLayout, Trajectory, make_simulation_data, one_step_data
-from .gp.terms import weigh_terms
+from .gp.terms import linear_program, weigh_terms
 
 __all__ = ["MAX_AUTO_LAG", "ORDER_TOLERANCE", "ROWS_PER_PARAMETER", "choose_structure",
-           "halves", "selected_products"]
+           "halves"]
 
 #: The grid: 0 .. MAX_AUTO_LAG lags of the output and of every input.
 MAX_AUTO_LAG = 8
@@ -48,72 +40,19 @@ ROWS_PER_PARAMETER = 2
 #: Orders within this relative margin of the best score count as equally good.
 ORDER_TOLERANCE = 0.05
 
-_CHECK = FunctionSet.from_names(["add", "mul"])
+_LINEAR = FunctionSet.from_names(["add", "mul"])
 
 
-def selected_products(rows: np.ndarray, y: np.ndarray, max_products: int) -> list[tuple]:
-    """Pairs ``(i, j)``, ``i <= j``, whose products ``rows[i] * rows[j]`` forward orthogonal
-    least squares adds to an intercept and every row, best first, while each lowers the
-    residual sum of squares by more than ``2 ln M`` residual variances (``M`` pairs); at most
-    ``max_products``."""
-    n, n_samples = rows.shape
-    pairs = [(i, j) for i in range(n) for j in range(i, n)]
-    if max_products <= 0 or not pairs:
-        return []
-    with np.errstate(all="ignore"):
-        basis, _ = np.linalg.qr(np.vstack([np.ones(n_samples), rows]).T)
-        residual = y - basis @ (basis.T @ y)
-        candidates = np.array([rows[i] * rows[j] for i, j in pairs]).T
-        candidates -= basis @ (basis.T @ candidates)
-        penalty = 2.0 * np.log(len(pairs))
-        chosen: list[tuple] = []
-        while len(chosen) < max_products:
-            norms = np.sum(candidates * candidates, axis=0)
-            usable = norms > 1e-12 * norms.max() if norms.size and norms.max() > 0 else norms > 0
-            if not usable.any():
-                break
-            gains = np.zeros(len(pairs))
-            gains[usable] = (candidates[:, usable].T @ residual) ** 2 / norms[usable]
-            best = int(np.argmax(gains))
-            dof = n_samples - (n + 1) - len(chosen) - 1
-            if dof <= 0 or not gains[best] > penalty * float(residual @ residual) / dof:
-                break
-            chosen.append(pairs[best])
-            direction = candidates[:, best] / np.sqrt(norms[best])
-            residual = residual - direction * (direction @ residual)
-            candidates -= np.outer(direction, direction @ candidates)
-    return chosen
-
-
-def _check_program(n_features: int, products: Sequence[tuple]) -> Program:
-    """``x0 + x1 + ... + xi * xj + ...``: weighed, the check model."""
-    add, mul = _CHECK.code("add"), _CHECK.code("mul")
-    terms = [[feature_code(i)] for i in range(n_features)]
-    terms += [[mul, feature_code(i), feature_code(j)] for i, j in products]
-    codes = [add] * (len(terms) - 1) + [code for term in terms for code in term]
-    return Program(np.array(codes, dtype=np.int32), np.zeros(len(codes)), _CHECK,
-                   validate=False)
-
-
-def _fit_check_models(layout: SimulationLayout, fitted: Sequence[Trajectory],
-                      engine: str) -> list[Program | None] | None:
-    """The linear and the polynomial check model (the linear one alone when no product is
-    kept), by one-step least squares; None if a regressor is not finite or the rows are too
-    few for the linear model's parameters, and a model None if its weights are refused
-    (:func:`~skgp_ehsi.gp.terms.weigh_terms`)."""
+def _fit_linear(layout: SimulationLayout, fitted: Sequence[Trajectory],
+                engine: str) -> Program | None:
+    """The model linear in the layout's regressors, by one-step least squares; None if a
+    regressor is not finite or the rows are too few for its parameters."""
     data = one_step_data(fitted, layout)
-    n_rows, n_features = data.rows.shape[1], layout.n_features
-    spare = n_rows // ROWS_PER_PARAMETER - (n_features + 1)
-    if spare < 0 or not np.all(np.isfinite(data.rows)):
+    if data.rows.shape[1] < ROWS_PER_PARAMETER * (layout.n_features + 1):
         return None
-    products = selected_products(data.rows, data.y, spare)
-    evaluator = basis_evaluator(data.rows, engine)
-    models = []
-    for kept in ([], products) if products else ([],):
-        weighed = weigh_terms(_check_program(n_features, kept), n_features + len(kept),
-                              evaluator, data.y, data.sample_weight)
-        models.append(None if weighed is None else weighed[0])
-    return models
+    weighed = weigh_terms(linear_program(_LINEAR, layout.n_features), layout.n_features,
+                          basis_evaluator(data.rows, engine), data.y, data.sample_weight)
+    return None if weighed is None else weighed[0]
 
 
 def halves(records: Sequence[Trajectory], max_lag: int) -> tuple[list, list] | None:
@@ -130,27 +69,23 @@ def halves(records: Sequence[Trajectory], max_lag: int) -> tuple[list, list] | N
 
 def blocked_score(layout: SimulationLayout, records: Sequence[Trajectory], band,
                   engine: str = "numpy") -> float:
-    """Mean free-run RMS of the check models, fitted on each half and run on the other: the
-    lower of the linear model's mean and the polynomial model's (a product that helps one
-    step ahead may still make the free run diverge; the structure is then judged by its
-    linear model, as it would be without the products).
+    """Mean free-run RMS of the linear model, fitted on each half and run on the other.
 
-    The models hold only sums and products, which both engines compute to the same bits, so
+    The model holds only sums and products, which both engines compute to the same bits, so
     ``engine`` changes the time this takes, not the score."""
     parts = halves(records, layout.max_lag)
     if parts is None:
         return np.inf
     errors = []
     for fit_part, test_part in (parts, parts[::-1]):
-        models = _fit_check_models(layout, fit_part, engine)
-        if models is None:
+        program = _fit_linear(layout, fit_part, engine)
+        if program is None:
             return np.inf
         runs = make_simulation_data(test_part, layout, None, band=band)
         with np.errstate(all="ignore"):
-            sse = [np.inf if m is None else simulation_sse(m, runs, engine) for m in models]
-        # Without a product the polynomial model is the linear one.
-        errors.append(np.sqrt(np.resize(sse, 2) / runs.n_steps))
-    return float(np.min(np.mean(errors, axis=0)))
+            sse = simulation_sse(program, runs, engine)
+        errors.append(np.sqrt(sse / runs.n_steps))
+    return float(np.mean(errors))
 
 
 def choose_structure(

@@ -1,17 +1,11 @@
-"""Automatic lags and speed: a blocked free-run check of a model linear in the identifier's
-regressors and in the products of them that forward selection keeps."""
+"""Automatic lags and speed: a blocked free-run check of a linear model in the identifier's
+regressors."""
 
 import numpy as np
 import pytest
 
 from skgp_ehsi import GPSystemIdentifier
-from skgp_ehsi._orders import (
-    MAX_AUTO_LAG,
-    ROWS_PER_PARAMETER,
-    blocked_score,
-    choose_structure,
-    selected_products,
-)
+from skgp_ehsi._orders import MAX_AUTO_LAG, ROWS_PER_PARAMETER, choose_structure
 from skgp_ehsi.dynamics import speed_step
 from skgp_ehsi.gp.simulation import SimulationLayout, Trajectory, output_band
 
@@ -200,58 +194,3 @@ def test_both_engines_score_every_structure_the_same():
     scores = [np.array([row["free_run_rms"] for row in table]) for table in tables]
     assert np.isfinite(scores[0]).sum() > 100
     np.testing.assert_array_equal(scores[0], scores[1])
-
-
-def test_forward_selection_finds_the_product_a_relation_holds():
-    for seed in range(10):
-        rng = np.random.default_rng(seed)
-        rows = rng.standard_normal((6, 200))
-        y = rows[0] + 0.4 * rows[1] * rows[4] + 0.3 * rng.standard_normal(200)
-        assert selected_products(rows, y, 50)[:1] == [(1, 4)]
-
-
-def test_forward_selection_keeps_few_products_of_noise():
-    # Over seeds 0-39, 12 draws kept one or two spurious products of the 21 candidates: the
-    # criterion pays for picking the best of many, not for every false alarm.
-    kept = []
-    for seed in range(40):
-        rng = np.random.default_rng(seed)
-        rows = rng.standard_normal((6, 200))
-        y = rows[0] - 0.5 * rows[2] + 0.3 * rng.standard_normal(200)
-        kept.append(len(selected_products(rows, y, 50)))
-    assert sum(kept) <= 20 and max(kept) <= 3
-
-
-def test_forward_selection_stops_at_the_cap_and_on_degenerate_rows():
-    rng = np.random.default_rng(0)
-    rows = rng.standard_normal((3, 100))
-    y = rows[0] * rows[1] + rows[2] * rows[2] + rows[0] * rows[2]
-    assert len(selected_products(rows, y, 2)) == 2
-    assert selected_products(rows, y, 0) == []
-    assert selected_products(np.ones((2, 50)), np.arange(50.0), 10) == []
-
-
-def test_input_lags_that_act_only_through_a_product_are_found():
-    # y[k+1] = 0.6 y[k] + 0.8 u[k-1] u[k-2]: no input lag is linearly related to the output,
-    # so a linear check chose no input lag here (seeds 0-2); the products bring them in.
-    for seed in range(3):
-        rng = np.random.default_rng(seed)
-        u = np.repeat(rng.uniform(-1, 1, 81), 5)[:400]
-        y = np.zeros(400)
-        for k in range(2, 399):
-            y[k + 1] = 0.6 * y[k] + 0.8 * u[k - 1] * u[k - 2]
-        record = [Trajectory(y, np.zeros((0, y.size)), u[None, :])]
-        assert _choose(record)[:2] == (0, 2)
-
-
-def test_a_structure_scores_no_worse_than_its_linear_check_model(monkeypatch):
-    u, y = _second_order(noise=0.02)
-    u = u + 0.3 * u * u  # a mildly nonlinear input, so that products are kept
-    record = [Trajectory(y, np.zeros((0, y.size)), u[None, :])]
-    band = output_band(record, 1.0)
-    layouts = [_layout(p, q) for p in range(3) for q in range(3)]
-    with_products = [blocked_score(layout, record, band) for layout in layouts]
-    monkeypatch.setattr("skgp_ehsi._orders.selected_products", lambda rows, y, cap: [])
-    linear = [blocked_score(layout, record, band) for layout in layouts]
-    assert all(a <= b for a, b in zip(with_products, linear, strict=True))
-    assert any(a < 0.9 * b for a, b in zip(with_products, linear, strict=True))
