@@ -38,8 +38,8 @@ from sklearn.metrics import r2_score  # noqa: E402
 from benchmarks import problems, tools  # noqa: E402
 from benchmarks.recovery import is_recovered  # noqa: E402
 from benchmarks.report import md_table  # noqa: E402
-from skgp_ehsi._results import merged_front, scaled_program, select_from_front  # noqa: E402
-from skgp_ehsi._scaling_terms import supported_scaling  # noqa: E402
+from skgp_ehsi._common.results import merged_front, scaled_program, select_from_front  # noqa: E402
+from skgp_ehsi._common.scaling_terms import supported_scaling  # noqa: E402
 from skgp_ehsi.gp.evaluate import evaluate, feature_rows  # noqa: E402
 from skgp_ehsi.gp.program import CONSTANT  # noqa: E402
 from skgp_ehsi.gp.simplify import simplify  # noqa: E402

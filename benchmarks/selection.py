@@ -3,10 +3,10 @@
 Every ground-truth problem and seed is fitted once at the accuracy family's equal-evaluation
 settings (population 500, 30 generations, skgp_ehsi's defaults). Each rule then picks one
 program of that fit's front, which is reported as ``GPRegressor`` would report it (the scaling
-terms the data support, :mod:`skgp_ehsi._scaling_terms`, simplified by
+terms the data support, :mod:`skgp_ehsi._common.scaling_terms`, simplified by
 :func:`skgp_ehsi.gp.simplify.simplify`), and scored by test R²:
 
-- ``best``: the default, PySR's "best" (:func:`skgp_ehsi._results.select_from_front`);
+- ``best``: the default, PySR's "best" (:func:`skgp_ehsi._common.results.select_from_front`);
 - ``accuracy``: the lowest training error;
 - ``bic`` and ``aic``: the lowest ``n ln(SSE / n) + k ln(n)`` and ``n ln(SSE / n) + 2 k``, with
   ``k`` the reported program's node count (information criteria, which penalise size more on
@@ -40,8 +40,8 @@ from sklearn.metrics import r2_score  # noqa: E402
 
 from benchmarks import problems, tools  # noqa: E402
 from benchmarks.report import md_table  # noqa: E402
-from skgp_ehsi._results import merged_front, scaled_program, select_from_front  # noqa: E402
-from skgp_ehsi._scaling_terms import supported_scaling  # noqa: E402
+from skgp_ehsi._common.results import merged_front, scaled_program, select_from_front  # noqa: E402
+from skgp_ehsi._common.scaling_terms import supported_scaling  # noqa: E402
 from skgp_ehsi.gp.evaluate import evaluate, feature_rows  # noqa: E402
 from skgp_ehsi.gp.simplify import simplify  # noqa: E402
 

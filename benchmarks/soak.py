@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from skgp_ehsi import GPRegressor, __version__
-from skgp_ehsi._gp_params import build_config
+from skgp_ehsi._common.params import build_config
 from skgp_ehsi.gp.evaluate import feature_rows
 from skgp_ehsi.gp.evolution import evolve
 from skgp_ehsi.gp.parallel import FitData

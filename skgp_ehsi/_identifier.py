@@ -15,14 +15,25 @@ from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted
 
-from ._gp_params import (
+from ._common.params import (
     GP_PARAMETER_CONSTRAINTS,
     IDENTIFIER_EXCLUDED,
     build_config,
     parse_seed_programs,
     resolved_engine,
 )
-from ._identifier_data import (
+from ._common.progress import progress_reporter
+from ._common.results import (
+    EXPRESSION_PRECISION,
+    history_frame,
+    merged_front,
+    scaled_program,
+    select_from_front,
+    warn_if_poles,
+)
+from ._identification.linear import LinearModelsMixin
+from ._identification.orders import choose_structure
+from ._identification.records import (
     check_initial_output,
     free_run,
     is_record_call,
@@ -31,23 +42,12 @@ from ._identifier_data import (
     regressor_names,
     trajectory,
 )
-from ._identifier_linear import LinearModelsMixin
-from ._identifier_selection import (
+from ._identification.selection import (
     RANKINGS,
     SELECTION_RULES,
     blocked_cv_folds,
     choose_model,
     split_tails,
-)
-from ._orders import choose_structure
-from ._progress import progress_reporter
-from ._results import (
-    EXPRESSION_PRECISION,
-    history_frame,
-    merged_front,
-    scaled_program,
-    select_from_front,
-    warn_if_poles,
 )
 from .dynamics import SimulationDivergedWarning, filter_coefficient, speed_step
 from .dynamics._records import PERIOD_RTOL

@@ -10,9 +10,9 @@ from sklearn.base import BaseEstimator, RegressorMixin, _fit_context
 from sklearn.utils import check_random_state
 from sklearn.utils.validation import check_is_fitted
 
-from ._gp_params import GP_PARAMETER_CONSTRAINTS, build_config, parse_seed_programs
-from ._progress import progress_reporter
-from ._results import (
+from ._common.params import GP_PARAMETER_CONSTRAINTS, build_config, parse_seed_programs
+from ._common.progress import progress_reporter
+from ._common.results import (
     EXPRESSION_PRECISION,
     expression_names,
     history_frame,
@@ -23,8 +23,8 @@ from ._results import (
     select_from_front,
     warn_if_poles,
 )
-from ._scaling_terms import supported_scaling
-from ._validation import check_error_is_finite, validate_fit_input, validate_predict_input
+from ._common.scaling_terms import supported_scaling
+from ._common.validation import check_error_is_finite, validate_fit_input, validate_predict_input
 from .gp.evaluate import evaluate, feature_rows
 from .gp.fitness import linear_scaling
 from .gp.parallel import FitData, basis_evaluator

@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ._common.params import PAPER_SETTINGS
 from ._extras import install_hint
-from ._gp_params import PAPER_SETTINGS
 from ._regressor import FitInterruptedWarning, GPRegressor
 from .dynamics import DynamicFeatures
 from .experiment import (

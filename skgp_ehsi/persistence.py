@@ -32,10 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from ._gp_params import build_config
-from ._identifier import GPSystemIdentifier
-from ._identifier_data import record_columns
-from ._model_file import (
+from ._common.model_file import (
     FORMAT_NAME,
     FORMAT_VERSION,
     MAX_DIMENSION,
@@ -49,8 +46,11 @@ from ._model_file import (
     require,
     write_atomically,
 )
+from ._common.params import build_config
+from ._common.results import EXPRESSION_PRECISION, expression_names, scaled_program
+from ._identification.records import record_columns
+from ._identifier import GPSystemIdentifier
 from ._regressor import GPRegressor
-from ._results import EXPRESSION_PRECISION, expression_names, scaled_program
 from ._version import __version__
 from .gp.fitness import Fitness
 from .gp.primitives import BUILTIN_PRIMITIVES, Primitive

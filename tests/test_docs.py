@@ -130,7 +130,7 @@ def test_without_its_record_the_build_leaves_the_case_study_out(monkeypatch):
 
 def test_the_identifier_page_lists_every_method_of_its_mixin():
     # autodoc leaves inherited methods out; the class template names the mixin's one by one.
-    from skgp_ehsi._identifier_linear import LinearModelsMixin
+    from skgp_ehsi._identification.linear import LinearModelsMixin
 
     template = (REPO / "docs" / "_templates" / "autosummary" / "class.rst").read_text()
     listed = set(re.findall(r"\.\. automethod:: (\w+)", template))

@@ -51,14 +51,17 @@ def test_every_module_states_its_job():
 
 
 def test_every_module_has_a_test_file_that_mirrors_it():
-    # skgp_ehsi/gp/_kernels.py -> tests/gp/test_kernels.py; __main__.py -> tests/test_main.py
+    # Leading/trailing underscores stripped from every part: skgp_ehsi/_common/params.py ->
+    # tests/common/test_params.py; gp/_kernels.py -> tests/gp/test_kernels.py; __main__.py ->
+    # tests/test_main.py
     tests = PACKAGE.parent / "tests"
     missing = []
     for path in _modules():
         if path.name == "__init__.py":
             continue
         relative = path.relative_to(PACKAGE)
-        mirror = tests / relative.parent / f"test_{relative.stem.strip('_')}.py"
+        folders = [part.strip("_") for part in relative.parent.parts]
+        mirror = tests.joinpath(*folders, f"test_{relative.stem.strip('_')}.py")
         if not mirror.is_file():
             missing.append(str(relative))
     assert missing == []

@@ -20,7 +20,7 @@ from skgp_ehsi import (
     save_model,
     to_json,
 )
-from skgp_ehsi._model_file import checksum as _checksum
+from skgp_ehsi._common.model_file import checksum as _checksum
 from skgp_ehsi.persistence import FORMAT_VERSION
 
 
@@ -413,7 +413,7 @@ def test_a_path_that_is_not_a_regular_file_is_refused(tmp_path, where):
 
 
 def test_a_file_beyond_the_size_bound_is_refused_unread(tmp_path, monkeypatch):
-    from skgp_ehsi import _model_file
+    from skgp_ehsi._common import model_file as _model_file
 
     monkeypatch.setattr(_model_file, "MAX_FILE_BYTES", 100)
     path = tmp_path / "model.json"

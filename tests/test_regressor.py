@@ -295,7 +295,7 @@ def test_tournament_size_does_not_bound_a_roulette_population():
 def test_the_reported_program_is_pruned_within_its_error_budget(seed, max_terms):
     # Pruning (skgp_ehsi.gp.pruning) may raise the selected program's training error by 1 %
     # of it at most, and each scaling term the data do not support may raise it by a factor
-    # n^(1/n) at most (skgp_ehsi._scaling_terms); the refitted weights of a term model only
+    # n^(1/n) at most (skgp_ehsi._common.scaling_terms); the refitted weights of a term model only
     # lower it. The report is never larger than the program.
     rng = np.random.default_rng(seed)
     X = rng.uniform(-2, 2, (300, 3))

@@ -13,8 +13,8 @@ from joblib import Parallel, delayed
 from sklearn.base import clone
 from sklearn.linear_model import LinearRegression
 
+from .._common.results import EXPRESSION_PRECISION, expression_names
 from .._regressor import GPRegressor
-from .._results import EXPRESSION_PRECISION, expression_names
 from ..dynamics import (
     DynamicFeatures,
     SimulationDivergedWarning,

@@ -14,7 +14,7 @@ import textwrap
 from collections.abc import Sequence
 from typing import Any
 
-from .._results import unique_name
+from .._common.results import unique_name
 from .._version import __version__
 from ..gp.primitives import Primitive
 from ..gp.program import CONSTANT

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
-from .._results import expression_names
+from .._common.results import expression_names
 from ..gp.parse import parse
 from ..gp.program import Program
 

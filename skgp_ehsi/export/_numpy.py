@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from .._results import expression_names
+from .._common.results import expression_names
 from ..gp.evaluate import evaluate, feature_rows
 from ..gp.program import Program
 from ._common import resolve_model

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 from sklearn.utils.validation import check_is_fitted
 
-from .._results import expression_names
+from .._common.results import expression_names
 from ..gp.program import CONSTANT, Program
 from ._base import metric_label, new_axes
 

@@ -57,11 +57,11 @@ def test_every_private_name_a_benchmark_reads_is_listed():
 
 
 def test_the_scan_finds_private_imports_and_attributes():
-    source = ("from skgp_ehsi._results import merged_front\n"
+    source = ("from skgp_ehsi._common.results import merged_front\n"
               "from skgp_ehsi.gp.evaluate import _hidden, evaluate\n"
               "states = model._run_states\n"
               "own = self._cache\n")
-    assert _read_names(source) == {"skgp_ehsi._results.merged_front",
+    assert _read_names(source) == {"skgp_ehsi._common.results.merged_front",
                                    "skgp_ehsi.gp.evaluate._hidden", "_run_states"}
 
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from skgp_ehsi import GPSystemIdentifier
-from skgp_ehsi._orders import MAX_AUTO_LAG, ROWS_PER_PARAMETER, choose_structure
+from skgp_ehsi._identification.orders import MAX_AUTO_LAG, ROWS_PER_PARAMETER, choose_structure
 from skgp_ehsi.dynamics import speed_step
 from skgp_ehsi.gp.simulation import SimulationLayout, Trajectory, output_band
 

@@ -1,6 +1,6 @@
 import numpy as np
 
-from skgp_ehsi._scaling_terms import supported_scaling
+from skgp_ehsi._common.scaling_terms import supported_scaling
 
 
 def _fit(f, y):

@@ -20,10 +20,10 @@ import pandas as pd
 import scipy.sparse as sp
 from sklearn.utils.validation import validate_data
 
-from ._results import expression_names
-from .dynamics import derive_speed, infer_sampling_period, validate_record
-from .dynamics._records import PERIOD_RTOL
-from .gp.simulation import Trajectory, make_simulation_data, simulate
+from .._common.results import expression_names
+from ..dynamics import derive_speed, infer_sampling_period, validate_record
+from ..dynamics._records import PERIOD_RTOL
+from ..gp.simulation import Trajectory, make_simulation_data, simulate
 
 __all__ = [
     "Records",

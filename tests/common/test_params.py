@@ -6,7 +6,7 @@ import re
 from numpydoc.docscrape import ClassDoc
 
 from skgp_ehsi import GPRegressor, GPSystemIdentifier
-from skgp_ehsi._gp_params import (
+from skgp_ehsi._common.params import (
     GP_PARAMETERS,
     IDENTIFIER_DEFAULTS,
     IDENTIFIER_EXCLUDED,

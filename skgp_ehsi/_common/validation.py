@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 from sklearn.utils.validation import _check_sample_weight, validate_data
 
-from .gp.fitness import Fitness
+from ..gp.fitness import Fitness
 
 __all__ = ["check_error_is_finite", "validate_fit_input", "validate_predict_input"]
 

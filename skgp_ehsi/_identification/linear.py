@@ -12,9 +12,8 @@ import numpy as np
 import pandas as pd
 from sklearn.utils.validation import check_is_fitted
 
-from ._identifier_data import read_records
-from .dynamics._stepping import BOUND_FACTOR
-from .dynamics.linearization import (
+from ..dynamics._stepping import BOUND_FACTOR
+from ..dynamics.linearization import (
     Linearization,
     equilibria,
     linearize,
@@ -22,7 +21,8 @@ from .dynamics.linearization import (
     state_and_input_names,
     state_update,
 )
-from .dynamics.steps import find_steps
+from ..dynamics.steps import find_steps
+from .records import read_records
 
 __all__ = ["LinearModelsMixin"]
 
@@ -101,7 +101,7 @@ class LinearModelsMixin:
         try:
             import control
         except ImportError as error:
-            from ._extras import install_hint
+            from .._extras import install_hint
 
             raise ImportError(f"to_control needs python-control: {install_hint('control')}"
                               ) from error

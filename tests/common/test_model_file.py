@@ -8,8 +8,9 @@ import re
 
 import pytest
 
-from skgp_ehsi import ModelFileError, _model_file
-from skgp_ehsi._model_file import (
+from skgp_ehsi import ModelFileError
+from skgp_ehsi._common import model_file as _model_file
+from skgp_ehsi._common.model_file import (
     FORMAT_NAME,
     FORMAT_VERSION,
     MAX_NESTING,

@@ -26,17 +26,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._orders import halves
-from ._results import scaled_program
-from .gp.evaluate import evaluate
-from .gp.fitness import linear_scaling
-from .gp.holdout import HeldOutScore, held_out_score, select_order
-from .gp.output_error import refine_by_simulation, simulation_sse
-from .gp.parallel import basis_evaluator
-from .gp.program import Program
-from .gp.pruning import prune_subtrees
-from .gp.simplify import simplify
-from .gp.simulation import (
+from .._common.results import scaled_program
+from ..gp.evaluate import evaluate
+from ..gp.fitness import linear_scaling
+from ..gp.holdout import HeldOutScore, held_out_score, select_order
+from ..gp.output_error import refine_by_simulation, simulation_sse
+from ..gp.parallel import basis_evaluator
+from ..gp.program import Program
+from ..gp.pruning import prune_subtrees
+from ..gp.simplify import simplify
+from ..gp.simulation import (
     SimulationLayout,
     Trajectory,
     make_simulation_data,
@@ -44,7 +43,8 @@ from .gp.simulation import (
     output_band,
     simulate,
 )
-from .gp.terms import prune_terms, weigh_terms
+from ..gp.terms import prune_terms, weigh_terms
+from .orders import halves
 
 __all__ = ["RANKINGS", "SELECTION_RULES", "Choice", "blocked_cv_folds", "choose_model",
            "split_tails"]

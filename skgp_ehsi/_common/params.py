@@ -14,12 +14,12 @@ from typing import Any, NamedTuple
 import numpy as np
 from sklearn.utils._param_validation import Interval, StrOptions
 
-from .gp.evolution import EvolutionConfig
-from .gp.fitness import BUILTIN_METRICS, Fitness
-from .gp.init import BINARY_TOP_LEVELS
-from .gp.parse import ExpressionSyntaxError, parse
-from .gp.primitives import DEFAULT_FUNCTION_SET, FunctionSet
-from .gp.terms import TERM_FUNCTIONS
+from ..gp.evolution import EvolutionConfig
+from ..gp.fitness import BUILTIN_METRICS, Fitness
+from ..gp.init import BINARY_TOP_LEVELS
+from ..gp.parse import ExpressionSyntaxError, parse
+from ..gp.primitives import DEFAULT_FUNCTION_SET, FunctionSet
+from ..gp.terms import TERM_FUNCTIONS
 
 __all__ = [
     "GP_PARAMETERS",
@@ -44,7 +44,7 @@ class GPParameter(NamedTuple):
 
 #: The one table of the GP parameters both estimators share: name, default, constraints.
 #: ``GPRegressor``'s signature and docstring, and ``GPSystemIdentifier``'s shared part, are
-#: checked against it (tests/test_gp_params.py).
+#: checked against it (tests/common/test_params.py).
 GP_PARAMETERS: dict[str, GPParameter] = {
     "population_size": GPParameter(500, [Interval(Integral, 2, None, closed="left")]),
     "generations": GPParameter(50, [Interval(Integral, 1, None, closed="left")]),
@@ -243,12 +243,12 @@ def build_config(params: dict, n_features: int) -> EvolutionConfig:
 
 def resolved_engine(name: str) -> str:
     """The interpreter ``engine`` names: "auto" is the compiled one where numba is installed."""
-    from .gp.compiled import is_available
+    from ..gp.compiled import is_available
 
     if name == "auto":
         return "compiled" if is_available() else "numpy"
     if name == "compiled" and not is_available():
-        from ._extras import install_hint
+        from .._extras import install_hint
 
         raise ImportError(f"engine='compiled' needs numba: {install_hint('fast')}")
     return name

@@ -13,9 +13,9 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from .gp.evolution import RunState
-from .gp.primitives import BUILTIN_PRIMITIVES, FunctionSet
-from .gp.program import CONSTANT, Program
+from ..gp.evolution import RunState
+from ..gp.primitives import BUILTIN_PRIMITIVES, FunctionSet
+from ..gp.program import CONSTANT, Program
 
 __all__ = [
     "SingularModelWarning",
@@ -135,7 +135,7 @@ def _user_stacklevel() -> int:
     import sys
 
     frame, level = sys._getframe(1), 1
-    package = __name__.rsplit(".", 1)[0]
+    package = __name__.split(".", 1)[0]
     while frame is not None and (frame.f_globals.get("__name__", "").startswith(package)
                                  or frame.f_globals.get("__name__", "").startswith("sklearn")):
         frame, level = frame.f_back, level + 1
@@ -153,7 +153,7 @@ def front_has_poles(states: Sequence[RunState]) -> bool:
 def merged_front(states: Sequence[RunState]) -> list[tuple[Program, float, float, float]]:
     """The Pareto front of all runs: of their bounded programs, or if there are none, of the
     programs with poles."""
-    from .gp.pareto import ParetoArchive
+    from ..gp.pareto import ParetoArchive
 
     poles = front_has_poles(states)
     archive = ParetoArchive()

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from skgp_ehsi import GPSystemIdentifier
-from skgp_ehsi._identifier_selection import (
+from skgp_ehsi._identification.selection import (
     SELECTION_RULES,
     _blocked_cv_score,
     blocked_cv_folds,

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from skgp_ehsi import SingularModelWarning
-from skgp_ehsi._results import front_has_poles, merged_front, warn_if_poles
+from skgp_ehsi._common.results import front_has_poles, merged_front, warn_if_poles
 from skgp_ehsi.gp.pareto import InputBox, ParetoArchive
 from skgp_ehsi.gp.parse import parse
 

@@ -19,9 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from .gp.parse import ExpressionSyntaxError, parse
-from .gp.primitives import FunctionSet
-from .gp.program import Program
+from ..gp.parse import ExpressionSyntaxError, parse
+from ..gp.primitives import FunctionSet
+from ..gp.program import Program
 
 __all__ = ["FORMAT_NAME", "FORMAT_VERSION", "MAX_DIMENSION", "MAX_FILE_BYTES", "MAX_NESTING",
            "MAX_PROGRAM_NODES", "ModelFileError", "all_str", "bounded_program", "checksum",

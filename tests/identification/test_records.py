@@ -7,7 +7,7 @@ import pytest
 import scipy.sparse as sp
 
 from skgp_ehsi import GPSystemIdentifier
-from skgp_ehsi._identifier_data import (
+from skgp_ehsi._identification.records import (
     check_initial_output,
     derivative_states,
     free_run,

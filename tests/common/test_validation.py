@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 from sklearn.base import BaseEstimator, RegressorMixin
 
-from skgp_ehsi._validation import (
+from skgp_ehsi._common.validation import (
     check_error_is_finite,
     validate_fit_input,
     validate_predict_input,

@@ -12,8 +12,8 @@ import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
-from ._extras import install_hint
-from .gp.evolution import RunState
+from .._extras import install_hint
+from ..gp.evolution import RunState
 
 __all__ = ["GenerationPrinter", "ProgressBar", "progress_reporter"]
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from skgp_ehsi import GPRegressor, GPSystemIdentifier
-from skgp_ehsi._progress import ProgressBar, progress_reporter
+from skgp_ehsi._common.progress import ProgressBar, progress_reporter
 
 
 def _data(n=60, seed=0):

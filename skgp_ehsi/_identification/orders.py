@@ -21,12 +21,12 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
-from .gp.output_error import simulation_sse
-from .gp.parallel import basis_evaluator
-from .gp.primitives import FunctionSet
-from .gp.program import Program
-from .gp.simulation import SimulationLayout, Trajectory, make_simulation_data, one_step_data
-from .gp.terms import linear_program, weigh_terms
+from ..gp.output_error import simulation_sse
+from ..gp.parallel import basis_evaluator
+from ..gp.primitives import FunctionSet
+from ..gp.program import Program
+from ..gp.simulation import SimulationLayout, Trajectory, make_simulation_data, one_step_data
+from ..gp.terms import linear_program, weigh_terms
 
 __all__ = ["MAX_AUTO_LAG", "ORDER_TOLERANCE", "ROWS_PER_PARAMETER", "choose_structure",
            "halves"]
