@@ -1,4 +1,4 @@
-"""GPSystemIdentifier's steps: records in, orders chosen, term models, candidates selected.
+"""GPSystemIdentifier's steps: records in, orders chosen, candidates selected, linearised model out.
 
 Its modules, in the order a fit uses them (importers import from the module; this package
 re-exports nothing):

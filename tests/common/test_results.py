@@ -30,3 +30,10 @@ def test_poles_everywhere_are_reported_and_warned_about():
     assert [str(entry[0]) for entry in merged_front(runs)] == ["x1 / x0"]
     with pytest.warns(SingularModelWarning, match="has a pole"):
         warn_if_poles(runs)
+
+
+def test_the_pole_warning_points_at_the_callers_line():
+    runs = [_run(("x1 / x0", 0.1))]
+    with pytest.warns(SingularModelWarning) as caught:
+        warn_if_poles(runs)
+    assert caught[0].filename == __file__
