@@ -33,7 +33,10 @@ def test_poles_everywhere_are_reported_and_warned_about():
 
 
 def test_the_pole_warning_points_at_the_callers_line():
+    # Called through a frame of another skgp_ehsi module, as GPRegressor.fit calls it.
     runs = [_run(("x1 / x0", 0.1))]
+    namespace = {"__name__": "skgp_ehsi._regressor", "warn_if_poles": warn_if_poles}
+    exec(compile("def fit(runs):\n    warn_if_poles(runs)\n", "<package>", "exec"), namespace)
     with pytest.warns(SingularModelWarning) as caught:
-        warn_if_poles(runs)
+        namespace["fit"](runs)
     assert caught[0].filename == __file__
