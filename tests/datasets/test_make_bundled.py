@@ -82,7 +82,8 @@ def test_record_bytes_are_a_gzip_without_time_stamp_or_name_that_reads_back_exac
     assert data[4:8] == b"\0\0\0\0"  # mtime
     assert not data[3] & 0x08  # no FNAME field
     assert gzip.decompress(data).decode("ascii").splitlines()[0] == "time,command,position"
-    back = pd.read_csv(io.BytesIO(data), compression="gzip")
+    # round_trip: pandas 2.0's default parser can miss the last bit of what was written.
+    back = pd.read_csv(io.BytesIO(data), compression="gzip", float_precision="round_trip")
     pd.testing.assert_frame_equal(back, frame, check_exact=True)
 
 

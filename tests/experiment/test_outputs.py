@@ -99,7 +99,8 @@ def test_write_results_writes_the_named_files_and_no_others(tiny_experiment, tmp
 def test_a_free_run_table_shows_each_model_beside_the_measurement(tiny_experiment, tmp_path):
     write_results(tiny_experiment, tmp_path, RUN_INFO, figures=False)
     record = tiny_experiment.records["validation_1"]
-    table = pd.read_csv(tmp_path / "free_run_validation_1.csv")
+    # round_trip: pandas 2.0's default parser can miss the last bit of what was written.
+    table = pd.read_csv(tmp_path / "free_run_validation_1.csv", float_precision="round_trip")
     assert list(table.columns) == ["time", "command", "measured_position",
                                    *(f"{r.name} free_run" for r in tiny_experiment.models)]
     np.testing.assert_allclose(table["measured_position"], record["position"], rtol=1e-15)
