@@ -6,7 +6,8 @@ import pytest
 
 from skgp_ehsi.experiment._figures import FIGURE_NAMES, write_figures
 
-matplotlib = pytest.importorskip("matplotlib")
+matplotlib = pytest.importorskip(
+    "matplotlib", reason="the figures need matplotlib, the optional plot extra")
 matplotlib.use("Agg")
 
 PNG = b"\x89PNG\r\n\x1a\n"

@@ -9,7 +9,7 @@ import pytest
 from skgp_ehsi import cli
 from skgp_ehsi.datasets import load_actuator_records
 
-pytest.importorskip("matplotlib")
+pytest.importorskip("matplotlib", reason="the figures need matplotlib, the optional plot extra")
 
 
 class _Page(HTMLParser):
