@@ -1,7 +1,11 @@
-"""The stepping loop behind the free run and k-step prediction, shared by both.
+"""Free run and k-step prediction of any fitted scikit-learn model, on the engine's loop.
 
-The feature vectors of all trajectories live in one array updated in place, so each step costs
-one ``predict`` call whatever the number of trajectories, and no DataFrame is built in the loop.
+A model (a regressor, or a ``Pipeline`` that starts with :class:`DynamicFeatures`) is resolved
+once into a :class:`Plan`: its predictor and the feature settings it was trained with. The
+trajectories then advance in :func:`skgp_ehsi.gp.simulation.step_segments`, the stepping
+loop that scores and simulates GP programs, so the feature rows, the speed filter and the
+divergence rule are the same for every model; each step costs one ``predict`` call whatever
+the number of trajectories, and no DataFrame is built in the loop.
 """
 
 from __future__ import annotations
@@ -11,10 +15,12 @@ from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 from sklearn.linear_model import LinearRegression
 from sklearn.pipeline import Pipeline
 from sklearn.utils.validation import check_is_fitted
 
+from ..gp.simulation import SimulationData, SimulationLayout, step_segments
 from .derivative import filter_coefficient, speed_step
 from .features import DynamicFeatures, feature_names
 
@@ -159,57 +165,58 @@ def _linear_predictor(regressor) -> Callable[[np.ndarray], np.ndarray] | None:
     return lambda X: X @ coef + intercept
 
 
-def run_steps(
-    plan: Plan, position, speed, command_window, n_steps, bound, out_position=None, out_speed=None
-) -> np.ndarray:
-    """Step all trajectories ``n_steps`` times; returns each one's diverging step (-1 if none).
+def run_steps(plan: Plan, position: np.ndarray, speed: np.ndarray, commands: np.ndarray,
+              bound: float) -> tuple[np.ndarray, np.ndarray]:
+    """Step every trajectory ``len(commands)`` times on the model, in the engine's loop.
 
-    ``position`` (B, position_lags + 1) holds the current and earlier positions, ``speed`` (B,)
-    the current speed; both are updated in place. ``command_window(j)`` gives the current and
-    lagged commands at step ``j`` as (B, command_lags + 1).
+    ``position`` (B, position_lags + 1) holds each trajectory's current and earlier
+    positions, ``speed`` (B,) its current speed, ``commands`` (n_steps, command_lags + 1, B)
+    the current and lagged commands of each step (a strided view will do). The loop is
+    :func:`skgp_ehsi.gp.simulation.step_segments`, the one that scores and simulates GP
+    programs, with the band ``[-bound, bound]``. Returns the positions (n_steps, B), NaN from
+    a trajectory's divergence on, and each trajectory's diverging step (-1 if none).
     """
-    n_traj, P = position.shape[0], plan.position_lags
+    n_traj = position.shape[0]
     has_speed = plan.speed is not None
-    c_cmd = 2 if has_speed else 1
-    X = np.empty((n_traj, c_cmd + 1 + P + plan.command_lags))
-    diverged_at = np.full(n_traj, -1)
-    rows = None  # all trajectories alive; an index array once some have diverged
-    with warnings.catch_warnings(), np.errstate(all="ignore"):
+    layout = SimulationLayout(
+        n_inputs=1, output_lags=plan.position_lags, input_lags=plan.command_lags,
+        n_derivatives=int(has_speed), sampling_period=plan.sampling_period, alpha=plan.alpha,
+        derivative_step=speed_step, increment=plan.increment,
+    )
+    n_steps = commands.shape[0]
+    segments = SimulationData(
+        layout, commands, position[:, 0].copy(), position[:, 1:].T.copy(),
+        speed[None, :].copy() if has_speed else np.empty((0, n_traj)),
+        np.broadcast_to(np.nan, (n_steps, n_traj)), np.broadcast_to(True, (n_steps, n_traj)),
+        -float(bound), float(bound), np.zeros(n_traj, dtype=int), np.zeros(n_traj, dtype=int),
+    )
+
+    def predict(rows: np.ndarray) -> np.ndarray:
+        # The model reads samples as rows, in DynamicFeatures' order, which is the layout's.
+        return plan.predict(np.ascontiguousarray(rows.T))
+
+    with warnings.catch_warnings():
         if plan.silence_names:
             # The model knows the feature names; the simulator checked them once, up front.
             warnings.filterwarnings("ignore", message="X does not have valid feature names")
         # A GPRegressor warns of non-finite predictions; here they are divergence, which the
         # loop detects and reports once, as SimulationDivergedWarning.
         warnings.filterwarnings("ignore", message=r"\d+ of \d+ predictions are not finite")
-        for j in range(n_steps):
-            window = command_window(j)
-            X[:, 0] = position[:, 0]
-            if has_speed:
-                X[:, 1] = speed
-            X[:, c_cmd] = window[:, 0]
-            X[:, c_cmd + 1 : c_cmd + 1 + P] = position[:, 1:]
-            X[:, c_cmd + 1 + P :] = window[:, 1:]
-            at = slice(None) if rows is None else rows
-            current = position[at, 0]
-            nxt = plan.predict(X if rows is None else X[rows])
-            if plan.increment:
-                nxt = nxt + current
-            new_speed = speed_step(speed[at], current, nxt, plan.sampling_period, plan.alpha)
-            bad = ~(np.abs(nxt) <= bound) | ~np.isfinite(new_speed)  # ~(<=) also catches NaN
-            if bad.any():
-                alive = np.arange(n_traj) if rows is None else rows
-                diverged_at[alive[bad]] = j
-                rows, nxt, new_speed = alive[~bad], nxt[~bad], new_speed[~bad]
-                if rows.size == 0:
-                    break
-                at = rows
-            speed[at] = new_speed
-            position[at, 1:] = position[at, :-1]
-            position[at, 0] = nxt
-            if out_position is not None:
-                out_position[at, j] = nxt
-                out_speed[at, j] = speed[at]
-    return diverged_at
+        return step_segments(predict, segments, stop_on_divergence=False)
+
+
+def filtered_speed(positions: np.ndarray, position0: np.ndarray, speed0: np.ndarray,
+                   plan: Plan) -> np.ndarray:
+    """The speed along simulated ``positions`` (n_steps, B) that follow ``position0`` (B,),
+    where the speed was ``speed0`` (B,), by the training filter: bit for bit what the stepping
+    loop computes inside it when the speed is a feature, and NaN where the position is."""
+    speeds = np.empty_like(positions)
+    position, speed = position0, speed0
+    with np.errstate(all="ignore"):
+        for j in range(positions.shape[0]):
+            speed = speed_step(speed, position, positions[j], plan.sampling_period, plan.alpha)
+            speeds[j], position = speed, positions[j]
+    return speeds
 
 
 def default_bound(reference: np.ndarray, divergence_bound: float | None) -> float:
@@ -224,22 +231,18 @@ def default_bound(reference: np.ndarray, divergence_bound: float | None) -> floa
 
 def free_run(plan, command, history, speed_history, bound):
     """Core of the free run on (B, N) commands and (B, H) initial positions and speeds."""
-    n_traj, n_samples = command.shape
+    n_samples = command.shape[1]
     H, P, Q = history.shape[1], plan.position_lags, plan.command_lags
     # Edge padding before the first sample, as DynamicFeatures does: at rest before the start.
     padded = np.concatenate([np.repeat(history[:, :1], P, axis=1), history], axis=1)
     position = padded[:, ::-1][:, : P + 1].copy()
     speed = speed_history[:, -1].copy()
     cmd = np.concatenate([np.repeat(command[:, :1], Q, axis=1), command], axis=1)
-    lags = np.arange(Q + 1)
-
-    def command_window(j):
-        return cmd[:, Q + H - 1 + j - lags]
-
-    out_position = np.full((n_traj, n_samples), np.nan)
-    out_speed = np.full((n_traj, n_samples), np.nan)
-    out_position[:, :H], out_speed[:, :H] = history, speed_history
-    outputs = out_position[:, H:], out_speed[:, H:]
-    steps = run_steps(plan, position, speed, command_window, n_samples - H, bound, *outputs)
-    diverged_at = np.where(steps >= 0, steps + H, -1)
-    return out_position, out_speed, diverged_at
+    # Step j reads the commands of sample H - 1 + j and its Q lags: windows of the padded
+    # commands, current first, as (n_steps, Q + 1, B) views.
+    windows = sliding_window_view(cmd, Q + 1, axis=1)[:, H - 1 : n_samples - 1, ::-1]
+    steps, diverged_at = run_steps(plan, position, speed, windows.transpose(1, 2, 0), bound)
+    out_position = np.concatenate([history, steps.T], axis=1)
+    speeds = filtered_speed(steps, position[:, 0], speed, plan)
+    out_speed = np.concatenate([speed_history, speeds.T], axis=1)
+    return out_position, out_speed, np.where(diverged_at >= 0, diverged_at + H, -1)

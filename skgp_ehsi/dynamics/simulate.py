@@ -3,8 +3,9 @@
 The model sees the feature vector of :class:`~skgp_ehsi.dynamics.DynamicFeatures` (``x1``
 position, ``x2`` speed, ``x3`` command, then lags), but after the initial state every position in
 it is the model's own prediction and the speed is derived from those predictions with the same
-causal filter that produced the training speed. The loop itself lives in ``_stepping``: one
-``predict`` call per step serves every trajectory of a batch.
+causal filter that produced the training speed. The loop is the engine's
+(:func:`skgp_ehsi.gp.simulation.step_segments`, through ``_stepping``): one ``predict`` call
+per step serves every trajectory of a batch.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from numpy.lib.stride_tricks import sliding_window_view
 from sklearn.base import clone
 from sklearn.pipeline import Pipeline
 from sklearn.utils.validation import check_is_fitted
@@ -223,8 +225,9 @@ def simulate_free_run(
         fitted ``sampling_period_`` if any).
         None means ``DynamicFeatures()``: ``x1, x2, x3`` with measured speed and no lags.
     divergence_bound : float or None, default=None
-        The run stops when a predicted ``|position|`` exceeds it or is not finite. None means
-        1000 times the largest ``|initial_position|`` (1000 if that is 0).
+        The run stops when a predicted ``|position|`` exceeds it or is not finite, or when
+        the speed the model reads (if it reads one) turns non-finite. None means 1000 times the
+        largest ``|initial_position|`` (1000 if that is 0).
 
     Returns
     -------
@@ -452,18 +455,16 @@ def predict_k_step(
     if starts.size == 0:
         raise ValueError(f"The record has {n} rows, too few for k={k} after {max_lag} lag(s).")
     position = columns.position[starts[:, None] - np.arange(plan.position_lags + 1)]
-    state_speed = speed[starts].copy()
-    lags = np.arange(plan.command_lags + 1)
-    command = columns.command
-
-    def command_window(j):
-        return command[(starts + j)[:, None] - lags]
-
+    Q = plan.command_lags
+    # Step j of the window from s reads the commands of sample s + j and its Q lags, current
+    # first: (k, Q + 1, n_windows) views of the record's commands (s >= max_lag >= Q).
+    lagged = sliding_window_view(columns.command, Q + 1)[:, ::-1]
+    windows = sliding_window_view(lagged, starts.size, axis=0)[max_lag - Q : max_lag - Q + k]
     bound = default_bound(columns.position, divergence_bound)
-    steps = run_steps(plan, position, state_speed, command_window, int(k), bound)
+    positions, steps = run_steps(plan, position, speed[starts], windows, bound)
     diverged = steps >= 0
     index = starts + k
-    predicted = np.where(diverged, np.nan, position[:, 0])
+    predicted = positions[-1]
     _warn_diverged(
         np.where(diverged, starts + steps + 1, -1), bound, time, ("the window", "windows")
     )

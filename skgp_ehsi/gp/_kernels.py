@@ -171,6 +171,7 @@ def simulate_segments(ops, constants, size, intercept, slope, exogenous, y0, y_l
     alive = np.ones(n_segments, dtype=np.bool_)
     rows = np.empty((n_features, n_segments))
     following = np.empty(n_segments)
+    updates = np.empty(n_derivatives)
     scaled = slope != 1.0 or intercept != 0.0
     for j in range(horizon):
         rows[0] = y
@@ -200,15 +201,27 @@ def simulate_segments(ops, constants, size, intercept, slope, exogenous, y0, y_l
                 diverged_at[s] = j
                 alive[s] = False
                 on = False
-            if not on:
+            if on:
+                # Speed from the output, acceleration from the speed: the training filter. A
+                # state that overflows ends the segment, as the output leaving the band does.
+                old, new = y[s], following[s]
+                finite = True
+                for d in range(n_derivatives):
+                    updated = alpha * derivatives[d, s] + (1.0 - alpha) * ((new - old) / dt)
+                    old, new = derivatives[d, s], updated
+                    updates[d] = updated
+                    finite = finite and np.isfinite(updated)
+                if not finite:
+                    if stop:
+                        return False
+                    diverged_at[s] = j
+                    alive[s] = False
+                    on = False
+            if on:
+                for d in range(n_derivatives):
+                    derivatives[d, s] = updates[d]
+            else:
                 following[s] = y[s]
-            # Speed from the output, acceleration from the speed: the training filter.
-            old, new = y[s], following[s]
-            for d in range(n_derivatives):
-                updated = alpha * derivatives[d, s] + (1.0 - alpha) * ((new - old) / dt)
-                old, new = derivatives[d, s], updated
-                if on:
-                    derivatives[d, s] = updated
             for p in range(n_lags - 1, 0, -1):
                 lags[p, s] = lags[p - 1, s]
             if n_lags:

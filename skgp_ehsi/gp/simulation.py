@@ -44,6 +44,7 @@ __all__ = [
     "one_step_data",
     "output_band",
     "simulate",
+    "step_segments",
 ]
 
 @dataclass(frozen=True)
@@ -288,6 +289,40 @@ def simulate(
 
         return simulate_segments(program, intercept, slope, data, stop_on_divergence,
                                  hold_at_band)
+    def change_of(rows: np.ndarray) -> np.ndarray:
+        change = evaluate(program, rows)
+        if slope != 1.0 or intercept != 0.0:
+            change = intercept + slope * change
+        return change
+
+    return step_segments(change_of, data, stop_on_divergence=stop_on_divergence,
+                         hold_at_band=hold_at_band, parameters=parameters)
+
+
+def step_segments(
+    model: Callable[[np.ndarray], np.ndarray],
+    data: SimulationData,
+    *,
+    stop_on_divergence: bool = True,
+    hold_at_band: bool = False,
+    parameters: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """The stepping loop: advance every segment of ``data`` on the one-step ``model``.
+
+    ``model(rows)`` maps feature rows (n_features, n) in the layout of ``data`` to the ``n``
+    next outputs (or their increments, as ``data.layout.increment`` says); :func:`simulate`
+    passes a program's evaluation, :mod:`skgp_ehsi.dynamics` a fitted scikit-learn model's
+    ``predict``. Once a segment has diverged the model sees only the segments still running,
+    and once none is left the loop ends. Returns ``(outputs, diverged_at)`` as
+    :func:`simulate` does; its keywords mean the same.
+
+    The divergence rule, the same in the compiled twin of this loop: an output that is not
+    inside ``[data.lower, data.upper]`` (so NaN too), or a derivative state that turns
+    non-finite (a speed that overflows on a tiny sampling period), ends the segment at that
+    step; with ``hold_at_band`` the output is held at the band instead and only a
+    non-finite derivative state can end it.
+    """
+    layout = data.layout
     n_derivatives, P, S = layout.n_derivatives, layout.output_lags, data.n_segments
     step_filter = layout.derivative_step
     n_parameters = 0 if parameters is None else parameters.shape[0]
@@ -299,6 +334,7 @@ def simulate(
     outputs = np.full((data.horizon, S), np.nan)
     diverged_at = np.full(S, -1)
     alive = np.ones(S, dtype=bool)
+    running = None  # every segment; the indices of those still running after a divergence
     dt, alpha = layout.sampling_period, layout.alpha
     with np.errstate(all="ignore"):
         for j in range(data.horizon):
@@ -306,35 +342,43 @@ def simulate(
             rows[1 : 1 + n_derivatives] = derivatives
             rows[input_slots] = data.exogenous[j]
             rows[lag_slot : lag_slot + P] = lags
-            change = evaluate(program, rows)
-            if slope != 1.0 or intercept != 0.0:
-                change = intercept + slope * change
+            if running is None:
+                change = model(rows)
+            else:
+                change = np.full(S, np.nan)
+                change[running] = model(rows[:, running])
             following = y + change if layout.increment else change
             active = data.active[j] & alive
             if hold_at_band:
                 # fmax before fmin: NaN goes to the lower edge, as the compiled loop does.
                 held = np.fmin(np.fmax(following, data.lower), data.upper)
                 following = np.where(active, held, following)
+            # Speed from the output, acceleration from the speed: the training filter.
+            updates = np.empty((n_derivatives, S))
+            source_old, source_new = y, following
+            for d in range(n_derivatives):
+                updates[d] = step_filter(derivatives[d], source_old, source_new, dt, alpha)
+                source_old, source_new = derivatives[d], updates[d]
             # "not inside" rather than "outside", so NaN counts as diverged too.
             bad = active & ~((following >= data.lower) & (following <= data.upper))
+            if n_derivatives:
+                bad |= active & ~np.isfinite(updates).all(axis=0)
             if bad.any():
                 if stop_on_divergence:
                     return None
                 diverged_at[bad] = j
                 alive &= ~bad
                 active &= ~bad
+                running = np.flatnonzero(alive)
             following = np.where(active, following, y)
-            # Speed from the output, acceleration from the speed: the training filter.
-            source_old, source_new = y, following
-            for d in range(n_derivatives):
-                updated = step_filter(derivatives[d], source_old, source_new, dt, alpha)
-                source_old, source_new = derivatives[d].copy(), updated
-                derivatives[d] = np.where(active, updated, derivatives[d])
+            derivatives = np.where(active, updates, derivatives)
             if P:
                 lags[1:] = lags[:-1].copy()
                 lags[0] = y
             y = following
             outputs[j] = np.where(alive, following, np.nan)
+            if running is not None and running.size == 0:
+                break
     return outputs, diverged_at
 
 

@@ -11,6 +11,7 @@ import pandas as pd
 import pytest
 
 from skgp_ehsi.datasets import ArmParameters, ArmSimulator, load_actuator_records
+from skgp_ehsi.datasets._loader import _exact_float_option
 from skgp_ehsi.datasets._make_bundled import (
     SAMPLING_PERIOD,
     SHIPPED_COLUMNS,
@@ -83,7 +84,7 @@ def test_record_bytes_are_a_gzip_without_time_stamp_or_name_that_reads_back_exac
     assert not data[3] & 0x08  # no FNAME field
     assert gzip.decompress(data).decode("ascii").splitlines()[0] == "time,command,position"
     # round_trip: pandas 2.0's default parser can miss the last bit of what was written.
-    back = pd.read_csv(io.BytesIO(data), compression="gzip", float_precision="round_trip")
+    back = pd.read_csv(io.BytesIO(data), compression="gzip", **_exact_float_option())
     pd.testing.assert_frame_equal(back, frame, check_exact=True)
 
 

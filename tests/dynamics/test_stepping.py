@@ -1,6 +1,6 @@
-"""The stepping loop behind the free run and k-step prediction: the plan it resolves from a
-model, the feature rows it builds, the divergence bound that stops a trajectory, the fast path
-of linear models."""
+"""Free run and k-step prediction of scikit-learn models on the engine's loop: the plan
+resolved from a model, the feature rows the model sees, the divergence bound that stops a
+trajectory, the speed along a run, the fast path of linear models."""
 
 import warnings
 
@@ -22,6 +22,7 @@ from skgp_ehsi.dynamics._stepping import (
     Plan,
     _linear_predictor,
     default_bound,
+    filtered_speed,
     free_run,
     resolve_plan,
     run_steps,
@@ -55,20 +56,26 @@ class Recorder:
         return self.function(X)
 
 
-def constant_window(n_traj, value=0.0, width=1):
-    return lambda j: np.full((n_traj, width), value)
+def windows(n_steps, rows):
+    """The commands of ``n_steps`` steps, each step's (n_traj, command_lags + 1) rows, as
+    run_steps reads them: (n_steps, command_lags + 1, n_traj)."""
+    return np.stack([np.asarray(rows(j), dtype=float).T for j in range(n_steps)]) \
+        if n_steps else np.empty((0, 1, 1))
+
+
+def constant(n_steps, n_traj, value=0.0, width=1):
+    return windows(n_steps, lambda j: np.full((n_traj, width), value))
 
 
 # -- the feature rows and the state update --------------------------------------------------------
 
 
-def test_rows_hold_position_speed_command_then_lags_and_the_state_shifts_in_place():
+def test_rows_hold_position_speed_command_then_lags_and_the_state_moves_on():
     predict = Recorder(lambda X: X[:, 0] + 1.0)
     position, speed = np.array([[1.0, 0.5]]), np.array([0.25])
-    out_position, out_speed = np.full((1, 3), np.nan), np.full((1, 3), np.nan)
-    steps = run_steps(
+    positions, steps = run_steps(
         plan(predict, position_lags=1, command_lags=1), position, speed,
-        lambda j: np.array([[10.0 + j, 9.0 + j]]), 3, 100.0, out_position, out_speed,
+        windows(3, lambda j: np.array([[10.0 + j, 9.0 + j]])), 100.0,
     )
     np.testing.assert_array_equal(steps, [-1])
     # x1 position, x2 speed, x3 command, then the position lag and the command lag; the speed
@@ -77,46 +84,57 @@ def test_rows_hold_position_speed_command_then_lags_and_the_state_shifts_in_plac
         np.vstack(predict.seen),
         [[1.0, 0.25, 10.0, 0.5, 9.0], [2.0, 2.0, 11.0, 1.0, 10.0], [3.0, 2.0, 12.0, 2.0, 11.0]],
     )
-    np.testing.assert_array_equal(position, [[4.0, 3.0]])
-    np.testing.assert_array_equal(speed, [2.0])
-    np.testing.assert_array_equal(out_position, [[2.0, 3.0, 4.0]])
-    np.testing.assert_array_equal(out_speed, [[2.0, 2.0, 2.0]])
+    np.testing.assert_array_equal(positions, [[2.0], [3.0], [4.0]])
+    # The caller's state is read, not written.
+    np.testing.assert_array_equal(position, [[1.0, 0.5]])
+    np.testing.assert_array_equal(speed, [0.25])
 
 
 def test_without_speed_the_command_follows_the_position():
     predict = Recorder(lambda X: X[:, 0] + X[:, 1])
-    position, speed = np.zeros((1, 1)), np.zeros(1)
-    run_steps(plan(predict, speed=None), position, speed, constant_window(1, 2.0), 2, 100.0)
+    positions, _ = run_steps(plan(predict, speed=None), np.zeros((1, 1)), np.zeros(1),
+                             constant(2, 1, 2.0), 100.0)
     np.testing.assert_array_equal(np.vstack(predict.seen), [[0.0, 2.0], [2.0, 2.0]])
-    assert position[0, 0] == 4.0
+    assert positions[-1, 0] == 4.0
 
 
 def test_an_increment_model_adds_its_prediction_to_the_current_position():
-    position, speed = np.array([[1.0]]), np.zeros(1)
-    out_position, out_speed = np.full((1, 4), np.nan), np.full((1, 4), np.nan)
-    run_steps(plan(lambda X: np.full(X.shape[0], 0.5), increment=True), position, speed,
-              constant_window(1), 4, 100.0, out_position, out_speed)
-    np.testing.assert_array_equal(out_position, [[1.5, 2.0, 2.5, 3.0]])
-    np.testing.assert_array_equal(out_speed, [[1.0, 1.0, 1.0, 1.0]])  # 0.5 per 0.5 s
+    the_plan = plan(lambda X: np.full(X.shape[0], 0.5), increment=True)
+    positions, _ = run_steps(the_plan, np.array([[1.0]]), np.zeros(1), constant(4, 1), 100.0)
+    np.testing.assert_array_equal(positions[:, 0], [1.5, 2.0, 2.5, 3.0])
+    speeds = filtered_speed(positions, np.array([1.0]), np.zeros(1), the_plan)
+    np.testing.assert_array_equal(speeds[:, 0], [1.0, 1.0, 1.0, 1.0])  # 0.5 per 0.5 s
 
 
 def test_the_speed_is_filtered_with_the_plans_pole():
     # From rest, a unit step of the position every 0.5 s: raw speed 2, filtered 1, 1.5, 1.75.
-    position, speed = np.zeros((1, 1)), np.zeros(1)
-    out_position, out_speed = np.full((1, 3), np.nan), np.full((1, 3), np.nan)
-    run_steps(plan(lambda X: X[:, 0] + 1.0, alpha=0.5), position, speed, constant_window(1), 3,
-              100.0, out_position, out_speed)
-    np.testing.assert_allclose(out_speed, [[1.0, 1.5, 1.75]], rtol=0, atol=1e-15)
+    predict = Recorder(lambda X: X[:, 0] + 1.0)
+    the_plan = plan(predict, alpha=0.5)
+    positions, _ = run_steps(the_plan, np.zeros((1, 1)), np.zeros(1), constant(4, 1), 100.0)
+    speeds = filtered_speed(positions, np.zeros(1), np.zeros(1), the_plan)
+    np.testing.assert_allclose(speeds[:3, 0], [1.0, 1.5, 1.75], rtol=0, atol=1e-15)
+    # The model saw the same speeds, one step later, as its feature x2.
+    np.testing.assert_array_equal([X[0, 1] for X in predict.seen[1:]], speeds[:3, 0])
 
 
 def test_zero_steps_change_nothing():
-    position, speed = np.array([[1.0, 2.0]]), np.array([3.0])
     calls = Recorder(lambda X: X[:, 0])
-    steps = run_steps(plan(calls, position_lags=1), position, speed, constant_window(1), 0, 10.0)
+    positions, steps = run_steps(plan(calls, position_lags=1), np.array([[1.0, 2.0]]),
+                                 np.array([3.0]), constant(0, 1), 10.0)
     np.testing.assert_array_equal(steps, [-1])
-    assert calls.seen == []
-    np.testing.assert_array_equal(position, [[1.0, 2.0]])
-    np.testing.assert_array_equal(speed, [3.0])
+    assert calls.seen == [] and positions.shape == (0, 1)
+
+
+def test_the_commands_may_be_a_strided_view():
+    # What free_run and predict_k_step pass: a view with a negative stride over the lags.
+    command = np.arange(6.0)
+    lagged = np.lib.stride_tricks.sliding_window_view(command, 2)[:, ::-1]  # [u[t], u[t-1]]
+    view = np.lib.stride_tricks.sliding_window_view(lagged, 2, axis=0)[:3]  # 3 steps, 2 traj
+    predict = Recorder(lambda X: X[:, 1])
+    run_steps(plan(predict, speed=None, command_lags=1), np.zeros((2, 1)), np.zeros(2), view,
+              10.0)
+    np.testing.assert_array_equal(predict.seen[0], [[0.0, 1.0, 0.0], [0.0, 2.0, 1.0]])
+    np.testing.assert_array_equal(predict.seen[2], [[2.0, 3.0, 2.0], [3.0, 4.0, 3.0]])
 
 
 # -- the divergence bound -----------------------------------------------------------------------
@@ -127,58 +145,51 @@ def doubling(X):
 
 
 def test_a_position_on_the_bound_is_kept_and_one_beyond_it_stops_the_trajectory():
-    position, speed = np.zeros((1, 1)), np.zeros(1)
-    out_position, out_speed = np.full((1, 6), np.nan), np.full((1, 6), np.nan)
-    steps = run_steps(plan(doubling), position, speed, constant_window(1), 6, 7.0,
-                      out_position, out_speed)
+    positions, steps = run_steps(plan(doubling), np.zeros((1, 1)), np.zeros(1), constant(6, 1),
+                                 7.0)
     # |7| <= 7 is inside; 15 at step 3 is not, and nothing is written from there on.
     np.testing.assert_array_equal(steps, [3])
-    np.testing.assert_array_equal(out_position[0, :3], [1.0, 3.0, 7.0])
-    assert np.all(np.isnan(out_position[0, 3:])) and np.all(np.isnan(out_speed[0, 3:]))
-    assert position[0, 0] == 7.0  # the state stays at the last sample inside the bound
+    np.testing.assert_array_equal(positions[:3, 0], [1.0, 3.0, 7.0])
+    assert np.all(np.isnan(positions[3:, 0]))
 
 
 def test_the_bound_applies_to_negative_positions_too():
-    position, speed = np.zeros((1, 1)), np.zeros(1)
-    steps = run_steps(plan(lambda X: X[:, 0] - 4.0), position, speed, constant_window(1), 5, 10.0)
+    _, steps = run_steps(plan(lambda X: X[:, 0] - 4.0), np.zeros((1, 1)), np.zeros(1),
+                         constant(5, 1), 10.0)
     np.testing.assert_array_equal(steps, [2])  # -4, -8 inside; -12 beyond
 
 
 def test_the_loop_stops_calling_the_model_once_every_trajectory_diverged():
     calls = Recorder(lambda X: np.full(X.shape[0], np.nan))
-    position, speed = np.zeros((2, 1)), np.zeros(2)
-    steps = run_steps(plan(calls), position, speed, constant_window(2), 50, 10.0)
+    positions, steps = run_steps(plan(calls), np.zeros((2, 1)), np.zeros(2), constant(50, 2),
+                                 10.0)
     np.testing.assert_array_equal(steps, [0, 0])
-    assert len(calls.seen) == 1
+    assert len(calls.seen) == 1 and np.all(np.isnan(positions))
 
 
 def test_after_a_divergence_the_model_sees_only_the_trajectories_still_running():
     # Trajectory 1 steps by its command 6 and leaves the bound 10 at its second step.
     calls = Recorder(lambda X: X[:, 0] + X[:, 2])
-    position, speed = np.zeros((3, 1)), np.zeros(3)
-    window = lambda j: np.array([[1.0], [6.0], [2.0]])  # noqa: E731
-    out_position, out_speed = np.full((3, 4), np.nan), np.full((3, 4), np.nan)
-    steps = run_steps(plan(calls), position, speed, window, 4, 10.0, out_position, out_speed)
+    commands = windows(4, lambda j: np.array([[1.0], [6.0], [2.0]]))
+    positions, steps = run_steps(plan(calls), np.zeros((3, 1)), np.zeros(3), commands, 10.0)
     np.testing.assert_array_equal(steps, [-1, 1, -1])
     assert [X.shape[0] for X in calls.seen] == [3, 3, 2, 2]
-    np.testing.assert_array_equal(out_position[0], [1.0, 2.0, 3.0, 4.0])
-    np.testing.assert_array_equal(out_position[2], [2.0, 4.0, 6.0, 8.0])
-    assert out_position[1, 0] == 6.0 and np.all(np.isnan(out_position[1, 1:]))
+    np.testing.assert_array_equal(positions[:, 0], [1.0, 2.0, 3.0, 4.0])
+    np.testing.assert_array_equal(positions[:, 2], [2.0, 4.0, 6.0, 8.0])
+    assert positions[0, 1] == 6.0 and np.all(np.isnan(positions[1:, 1]))
 
 
 def test_a_speed_that_overflows_is_divergence_even_inside_the_bound():
-    position, speed = np.zeros((1, 1)), np.zeros(1)
-    steps = run_steps(plan(lambda X: X[:, 0] + 1e300, sampling_period=1e-10), position, speed,
-                      constant_window(1), 3, 1e308)
+    positions, steps = run_steps(plan(lambda X: X[:, 0] + 1e300, sampling_period=1e-10),
+                                 np.zeros((1, 1)), np.zeros(1), constant(3, 1), 1e308)
     np.testing.assert_array_equal(steps, [0])
-    assert np.isfinite(speed[0]) and position[0, 0] == 0.0
+    assert np.all(np.isnan(positions))
 
 
 def test_floating_point_trouble_in_the_model_is_divergence_not_a_warning():
     # pytest turns RuntimeWarning into an error: the loop must silence it and report the step.
-    position, speed = np.zeros((1, 1)), np.zeros(1)
-    steps = run_steps(plan(lambda X: np.log(X[:, 0] - 1.0)), position, speed, constant_window(1),
-                      3, 10.0)
+    _, steps = run_steps(plan(lambda X: np.log(X[:, 0] - 1.0)), np.zeros((1, 1)), np.zeros(1),
+                         constant(3, 1), 10.0)
     np.testing.assert_array_equal(steps, [0])
 
 
@@ -188,10 +199,9 @@ def test_a_models_own_non_finite_warning_is_silenced():
                       stacklevel=2)
         return np.full(X.shape[0], np.inf)
 
-    position, speed = np.zeros((1, 1)), np.zeros(1)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        steps = run_steps(plan(warns), position, speed, constant_window(1), 3, 10.0)
+        _, steps = run_steps(plan(warns), np.zeros((1, 1)), np.zeros(1), constant(3, 1), 10.0)
     np.testing.assert_array_equal(steps, [0])
 
 
@@ -202,10 +212,10 @@ def test_the_feature_name_warning_is_silenced_only_when_the_plan_says_so(silence
                       UserWarning, stacklevel=2)
         return X[:, 0]
 
-    position, speed = np.zeros((1, 1)), np.zeros(1)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        run_steps(plan(warns, silence_names=silence), position, speed, constant_window(1), 2, 10.0)
+        run_steps(plan(warns, silence_names=silence), np.zeros((1, 1)), np.zeros(1),
+                  constant(2, 1), 10.0)
     assert len(caught) == (0 if silence else 2)
 
 

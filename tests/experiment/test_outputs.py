@@ -8,6 +8,7 @@ import pandas as pd
 import pytest
 
 from skgp_ehsi import __version__
+from skgp_ehsi.datasets._loader import _exact_float_option
 from skgp_ehsi.experiment._figures import FIGURE_NAMES
 from skgp_ehsi.experiment._outputs import (
     SCHEMA_VERSION,
@@ -100,7 +101,7 @@ def test_a_free_run_table_shows_each_model_beside_the_measurement(tiny_experimen
     write_results(tiny_experiment, tmp_path, RUN_INFO, figures=False)
     record = tiny_experiment.records["validation_1"]
     # round_trip: pandas 2.0's default parser can miss the last bit of what was written.
-    table = pd.read_csv(tmp_path / "free_run_validation_1.csv", float_precision="round_trip")
+    table = pd.read_csv(tmp_path / "free_run_validation_1.csv", **_exact_float_option())
     assert list(table.columns) == ["time", "command", "measured_position",
                                    *(f"{r.name} free_run" for r in tiny_experiment.models)]
     np.testing.assert_allclose(table["measured_position"], record["position"], rtol=1e-15)

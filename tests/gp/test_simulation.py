@@ -18,6 +18,7 @@ from skgp_ehsi.gp.simulation import (
     make_simulation_data,
     one_step_data,
     simulate,
+    step_segments,
 )
 from skgp_ehsi.gp.simulation_scoring import SimulationScorer, simulation_loss
 
@@ -134,6 +135,47 @@ def test_a_held_nan_goes_to_the_lower_edge(engine):
     moving = data.y0 != 0.0
     assert moving.any() and np.all(diverged_at == -1)
     np.testing.assert_array_equal(outputs[:, moving][data.active[:, moving]], data.lower)
+
+
+@ENGINES
+@pytest.mark.parametrize("hold", [False, True])
+def test_a_derivative_state_that_overflows_ends_the_segment_inside_the_band(engine, hold):
+    # A period of 1e-300 s turns a step of 1e10 into a speed of 1e310, which is inf, while
+    # the output stays far inside a band of +-1e308: both loops end every segment there.
+    p, _, u = plant(60, 7)
+    tiny = layout(sampling_period=1e-300)
+    data = make_simulation_data([trajectory(p, u)], tiny, 10, band=(-1e308, 1e308))
+    program = parse("x0 + 1e10", names(3))
+    outputs, diverged_at = simulate(program, 0.0, 1.0, data, stop_on_divergence=False,
+                                    hold_at_band=hold, engine=engine)
+    np.testing.assert_array_equal(diverged_at, np.zeros(data.n_segments))
+    assert np.all(np.isnan(outputs))
+    assert simulate(program, 0.0, 1.0, data, engine=engine) is None
+
+
+def test_the_loop_steps_any_model_and_hands_it_only_the_segments_still_running():
+    p, _, u = plant(200, 7)
+    data = make_simulation_data([trajectory(p, u)], layout(), 40)
+    seen = []
+
+    def model(rows):
+        seen.append(rows.shape[1])
+        # Segment 2 alone jumps out of the band at step 3; the others hold still.
+        change = np.zeros(rows.shape[1])
+        if len(seen) == 4:
+            change[2] = 1e6
+        return change
+
+    outputs, diverged_at = step_segments(model, data, stop_on_divergence=False)
+    expected = np.full(data.n_segments, -1)
+    expected[2] = 3
+    np.testing.assert_array_equal(diverged_at, expected)
+    assert seen[:4] == [data.n_segments] * 4 and set(seen[4:]) == {data.n_segments - 1}
+    assert np.all(np.isnan(outputs[3:, 2])) and np.all(np.isfinite(outputs[:3, 2]))
+    running = np.arange(data.n_segments) != 2
+    np.testing.assert_array_equal(outputs[:, running][data.active[:, running]],
+                                  np.broadcast_to(data.y0[running], outputs[:, running].shape)
+                                  [data.active[:, running]])
 
 
 def test_parameter_rows_step_each_segment_with_its_own_constants():
