@@ -192,31 +192,26 @@ def simulate_segments(ops, constants, size, intercept, slope, exogenous, y0, y_l
         for s in range(n_segments):
             on = active[j, s] and alive[s]
             value = following[s]
-            if on and hold and not (value >= lower and value <= upper):
+            inside = value >= lower and value <= upper  # NaN is out too
+            if on and hold and not inside:
                 # np.fmin(np.fmax(value, lower), upper): NaN goes to the lower edge.
                 following[s] = upper if value > upper else lower
-            elif on and not (value >= lower and value <= upper):  # NaN is out too
+                inside = True
+            # Speed from the output, acceleration from the speed: the training filter. A
+            # state that overflows ends the segment, as the output leaving the band does.
+            old, new = y[s], following[s]
+            finite = True
+            for d in range(n_derivatives):
+                updated = alpha * derivatives[d, s] + (1.0 - alpha) * ((new - old) / dt)
+                old, new = derivatives[d, s], updated
+                updates[d] = updated
+                finite = finite and np.isfinite(updated)
+            if on and not (inside and finite):
                 if stop:
                     return False
                 diverged_at[s] = j
                 alive[s] = False
                 on = False
-            if on:
-                # Speed from the output, acceleration from the speed: the training filter. A
-                # state that overflows ends the segment, as the output leaving the band does.
-                old, new = y[s], following[s]
-                finite = True
-                for d in range(n_derivatives):
-                    updated = alpha * derivatives[d, s] + (1.0 - alpha) * ((new - old) / dt)
-                    old, new = derivatives[d, s], updated
-                    updates[d] = updated
-                    finite = finite and np.isfinite(updated)
-                if not finite:
-                    if stop:
-                        return False
-                    diverged_at[s] = j
-                    alive[s] = False
-                    on = False
             if on:
                 for d in range(n_derivatives):
                     derivatives[d, s] = updates[d]
