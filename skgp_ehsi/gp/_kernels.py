@@ -163,8 +163,8 @@ def simulate_segments(ops, constants, size, intercept, slope, exogenous, y0, y_l
                       derivatives0, active, lower, upper, input_slots, lag_slot,
                       n_features, increment, dt, alpha, stop, hold, outputs, diverged_at,
                       stack):  # pragma: no cover - compiled
-    """The stepping loop of :func:`skgp_ehsi.gp.simulation.simulate`, step for step;
-    returns False when ``stop`` and a segment diverged."""
+    """The stepping loop of :func:`skgp_ehsi.gp.simulation.step_segments` for a program, step
+    for step; returns False when ``stop`` and a segment diverged."""
     horizon, n_segments = active.shape
     n_derivatives, n_lags = derivatives0.shape[0], y_lags.shape[0]
     y, lags, derivatives = y0.copy(), y_lags.copy(), derivatives0.copy()
