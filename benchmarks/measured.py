@@ -100,6 +100,10 @@ SETTINGS = {
     # The default function set and the physical primitives (docs/system_identification.md).
     "physical": {"function_set": ("add", "sub", "mul", "div", "tanh", "sqrt", "abs", "sat",
                                   "deadzone")},
+    # Continuous-time models: f is the derivative of the highest state, integrated by
+    # Runge-Kutta (docs/system_identification.md); the records have no time column, so time
+    # counts samples.
+    "continuous": {"target": "derivative"},
     "single_tree": {"engine": "compiled", "output_lags": 0, "input_lags": 0, "max_terms": 1,
                     "refine_by_free_run": False},
 }

@@ -70,10 +70,11 @@ class GPSystemIdentifier(LinearModelsMixin, RegressorMixin, BaseEstimator):
     """Identify a dynamic system by genetic programming, scored by its simulation error.
 
     The model is one-step, ``y[k+1] = y[k] + f(y[k], y'[k], u[k], lags)`` (or ``y[k+1] = f``
-    with ``target="output"``), but by default candidates are ranked by how well they reproduce
-    the measured outputs when fed their own predictions: over segments of ``horizon`` steps
-    started from measured states (multiple shooting) or over whole records (free run).
-    ``predict`` simulates in free run; ``score`` is the free-run R^2. Read more in
+    with ``target="output"``, or the continuous-time ``d2y/dt2 = f`` integrated over each
+    period with ``target="derivative"``), but by default candidates are ranked by how well
+    they reproduce the measured outputs when fed their own predictions: over segments of
+    ``horizon`` steps started from measured states (multiple shooting) or over whole records
+    (free run). ``predict`` simulates in free run; ``score`` is the free-run R^2. Read more in
     ``docs/system_identification.md``.
 
     Parameters
@@ -101,9 +102,18 @@ class GPSystemIdentifier(LinearModelsMixin, RegressorMixin, BaseEstimator):
     sampling_period : float or None, default=None
         Sampling period [s]. None: inferred from the records' time column, else 1 (the speed
         is then per sample).
-    target : {"increment", "output"}, default="increment"
+    target : {"increment", "output", "derivative"}, default="increment"
         What ``f`` predicts: ``y[k+1] - y[k]``, which keeps the trivial ``y[k+1] = y[k]`` from
-        dominating at fast sampling, or ``y[k+1]`` itself.
+        dominating at fast sampling, or ``y[k+1]`` itself; or, for a continuous-time model,
+        the time derivative of the output's highest state: ``dy/dt = f`` without a speed,
+        ``d2y/dt2 = f`` with one (``d3y/dt3`` with the acceleration). The speed (and
+        acceleration) are then the model's own states, integrated from ``f``, and every
+        sampling period is integrated by fourth-order Runge-Kutta with the inputs held; the
+        one-step phase fits ``f`` to forward differences of the highest state. Suits
+        fast-sampled mechanical systems, whose discrete increments are tiny; the filtered
+        speed of the records starts each simulation, so keep ``speed_time_constant`` short.
+        Continuous-time models run on the numpy engine's stepping loop, and have no
+        ``linearize``/``state_update`` yet.
     fitness : {"multiple_shooting", "free_run", "one_step"}, default="multiple_shooting"
         What candidates are ranked by: the simulation error over segments of ``horizon``
         steps, over whole records, or the one-step-ahead error.
@@ -259,7 +269,7 @@ engine, random_state, verbose
         "acceleration": ["boolean"],
         "speed_time_constant": [Interval(Real, 0, None, closed="left"), None],
         "sampling_period": [Interval(Real, 0, None, closed="neither"), None],
-        "target": [StrOptions({"increment", "output"})],
+        "target": [StrOptions({"increment", "output", "derivative"})],
         "fitness": [StrOptions({"multiple_shooting", "free_run", "one_step"})],
         "horizon": [Interval(Integral, 1, None, closed="left")],
         "switch_generation": [Interval(Integral, 0, None, closed="left")],
@@ -519,6 +529,7 @@ engine, random_state, verbose
             alpha=filter_coefficient(self.sampling_period_, self.speed_time_constant),
             derivative_step=speed_step if n_derivatives else None,
             increment=self.target == "increment",
+            continuous=self.target == "derivative",
         )
 
     def _regressor_names(self) -> list[list[str]]:

@@ -249,3 +249,84 @@ def test_a_sampling_period_that_contradicts_the_time_stamps_is_refused():
     with pytest.raises(ValueError, match=re.escape("sampling_period=0.02 contradicts the "
                                                    "records' time stamps, 0.01 s apart")):
         GPSystemIdentifier(sampling_period=0.02, **SMALL).fit(record)
+
+
+# -- continuous-time models (target="derivative") -----------------------------------------------
+
+
+def continuous_first_order(u, dt=0.05, a=-2.0, b=3.0):
+    """Samples of ``dy/dt = a y + b tanh(2 u)`` with ``u`` held over each period (exact)."""
+    phi = np.exp(a * dt)
+    y = np.zeros(u.size)
+    for k in range(u.size - 1):
+        y[k + 1] = phi * y[k] + (phi - 1.0) / a * b * np.tanh(2.0 * u[k])
+    return y
+
+
+def test_a_continuous_time_model_identifies_a_first_order_plant():
+    rng = np.random.default_rng(0)
+    u, u_val = steps(rng, 400, width=20), steps(rng, 400, width=20)
+    y, y_val = continuous_first_order(u), continuous_first_order(u_val)
+    settings = SMALL | {"generations": 10, "population_size": 100}
+    errors, poles = [], []
+    for seed in range(3):
+        model = GPSystemIdentifier(target="derivative", speed=None, sampling_period=0.05,
+                                   **(settings | {"random_state": seed})).fit(u[:, None], y)
+        prediction = model.predict(u_val[:, None], initial_output=y_val[:1])
+        errors.append(np.sqrt(np.mean((prediction - y_val) ** 2)) / y_val.std())
+        # The model is dy/dt = f: at rest under u = 0.3 the plant holds 1.5 tanh(0.6).
+        (equilibrium,) = model.equilibria(0.3)
+        poles.append(equilibrium)
+    # Measured on seeds 0-2 (numpy 2.3.5, numba 0.68.1): 0.18-0.26 % of the output's spread,
+    # the equilibria within 0.0005 of the plant's 0.8054.
+    assert max(errors) < 0.02, errors
+    np.testing.assert_allclose(poles, 1.5 * np.tanh(0.6), atol=0.005)
+
+
+def test_a_continuous_time_model_has_no_discrete_linearisation_yet():
+    rng = np.random.default_rng(0)
+    u = steps(rng, 200, width=20)
+    model = GPSystemIdentifier(target="derivative", speed=None, sampling_period=0.05,
+                               **(SMALL | {"generations": 3})).fit(u[:, None],
+                                                                   continuous_first_order(u))
+    with pytest.raises(NotImplementedError, match="target='derivative'"):
+        model.linearize(0.0)
+    with pytest.raises(NotImplementedError, match="target='derivative'"):
+        model.state_update(np.zeros(1), np.zeros(1))
+
+
+def mass_spring_damper(u, dt=0.02):
+    """Samples of ``y'' = -25 y - 4 y' + 10 u`` from rest, ``u`` held over each period
+    (the exact discretisation)."""
+    from scipy.linalg import expm
+
+    A, B = np.array([[0.0, 1.0], [-25.0, -4.0]]), np.array([[0.0], [10.0]])
+    transition = expm(np.block([[A, B], [np.zeros((1, 3))]]) * dt)
+    state, y = np.zeros(2), np.empty(u.size)
+    for k in range(u.size):
+        y[k] = state[0]
+        state = transition[:2, :2] @ state + transition[:2, 2] * u[k]
+    return y
+
+
+def test_a_continuous_time_model_with_a_speed_recovers_a_mass_spring_damper():
+    # The speed is the model's own state, the integral of f = y'', and every period is
+    # integrated by Runge-Kutta: the law itself is in the search space, so the free run is
+    # almost exact, where a discrete increment model of the same budget is not.
+    rng = np.random.default_rng(0)
+    u, u_val = steps(rng, 500), steps(rng, 500)
+    y, y_val = mass_spring_damper(u), mass_spring_damper(u_val)
+    settings = SMALL | {"generations": 10, "population_size": 100, "sampling_period": 0.02}
+    errors = {"derivative": [], "increment": []}
+    for target, seed in [(target, seed) for target in errors for seed in range(3)]:
+        model = GPSystemIdentifier(target=target, speed="derived",
+                                   **(settings | {"random_state": seed})).fit(u[:, None], y)
+        prediction = model.predict(u_val[:, None], initial_output=y_val[:1])
+        errors[target].append(np.sqrt(np.mean((prediction - y_val) ** 2)) / y_val.std())
+        if target == "derivative":
+            # At rest under u = 0.3: 25 y = 10 u.
+            np.testing.assert_allclose(model.equilibria(0.3), [0.12], atol=1e-4)
+    # Measured on seeds 0-2 (numpy 2.3.5, numba 0.68.1): derivative 3.7e-7 to 4.9e-7 of the
+    # output's spread (the law, -25 y - 4 y' + 10 u, up to 1e-5 terms); increment 1.9-2.3 %.
+    assert max(errors["derivative"]) < 1e-4, errors
+    assert max(errors["derivative"]) < min(errors["increment"]) / 100, errors

@@ -166,7 +166,7 @@ def _linear_predictor(regressor) -> Callable[[np.ndarray], np.ndarray] | None:
 
 
 def run_steps(plan: Plan, position: np.ndarray, speed: np.ndarray, commands: np.ndarray,
-              bound: float) -> tuple[np.ndarray, np.ndarray]:
+              bound: float, last_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Step every trajectory ``len(commands)`` times on the model, in the engine's loop.
 
     ``position`` (B, position_lags + 1) holds each trajectory's current and earlier
@@ -174,7 +174,8 @@ def run_steps(plan: Plan, position: np.ndarray, speed: np.ndarray, commands: np.
     the current and lagged commands of each step (a strided view will do). The loop is
     :func:`skgp_ehsi.gp.simulation.step_segments`, the one that scores and simulates GP
     programs, with the band ``[-bound, bound]``. Returns the positions (n_steps, B), NaN from
-    a trajectory's divergence on, and each trajectory's diverging step (-1 if none).
+    a trajectory's divergence on (with ``last_only``, the last step's alone, (1, B)), and each
+    trajectory's diverging step (-1 if none).
     """
     n_traj = position.shape[0]
     has_speed = plan.speed is not None
@@ -202,7 +203,7 @@ def run_steps(plan: Plan, position: np.ndarray, speed: np.ndarray, commands: np.
         # A GPRegressor warns of non-finite predictions; here they are divergence, which the
         # loop detects and reports once, as SimulationDivergedWarning.
         warnings.filterwarnings("ignore", message=r"\d+ of \d+ predictions are not finite")
-        return step_segments(predict, segments, stop_on_divergence=False)
+        return step_segments(predict, segments, stop_on_divergence=False, last_only=last_only)
 
 
 def filtered_speed(positions: np.ndarray, position0: np.ndarray, speed0: np.ndarray,
@@ -242,7 +243,16 @@ def free_run(plan, command, history, speed_history, bound):
     # commands, current first, as (n_steps, Q + 1, B) views.
     windows = sliding_window_view(cmd, Q + 1, axis=1)[:, H - 1 : n_samples - 1, ::-1]
     steps, diverged_at = run_steps(plan, position, speed, windows.transpose(1, 2, 0), bound)
-    out_position = np.concatenate([history, steps.T], axis=1)
     speeds = filtered_speed(steps, position[:, 0], speed, plan)
+    if plan.speed is None:
+        # A model that does not read the speed never sees it overflow; the result reports it,
+        # so a speed that does (a step beyond float range over a tiny period) is divergence
+        # there too, as it is in the loop for a model that reads it.
+        overflow = np.isfinite(steps) & ~np.isfinite(speeds)
+        for b in np.flatnonzero(overflow.any(axis=0)):
+            first = int(np.argmax(overflow[:, b]))
+            steps[first:, b] = speeds[first:, b] = np.nan
+            diverged_at[b] = first
+    out_position = np.concatenate([history, steps.T], axis=1)
     out_speed = np.concatenate([speed_history, speeds.T], axis=1)
     return out_position, out_speed, np.where(diverged_at >= 0, diverged_at + H, -1)

@@ -197,7 +197,7 @@ def _step_residual(program: Program, layout: SimulationLayout, output: np.ndarra
     with np.errstate(all="ignore"):
         value = np.broadcast_to(evaluate(program, _regressors(layout, output, inputs)),
                                 output.shape)
-    return value if layout.increment else value - output
+    return value if layout.value_at_rest else value - output
 
 
 def equilibria(program: Program, layout: SimulationLayout, inputs: Sequence[float],
@@ -246,6 +246,17 @@ def _gradient(program: Program, point: np.ndarray) -> np.ndarray:
     return gradient
 
 
+def _refuse_continuous(layout: SimulationLayout, what: str) -> None:
+    # The discrete-time map of a continuous-time model is its Runge-Kutta step, which these
+    # formulas (written for an increment or a next output) do not describe.
+    if layout.continuous:
+        raise NotImplementedError(
+            f"{what} describes discrete-time models (target 'increment' or 'output'); for a "
+            "continuous-time model (target='derivative') it is not available: simulate it "
+            "with predict, or find its equilibria, where the derivative is 0."
+        )
+
+
 def linearize(
     program: Program,
     layout: SimulationLayout,
@@ -259,6 +270,7 @@ def linearize(
     if the gradient is not finite there (a primitive without a derivative, or a non-finite
     value).
     """
+    _refuse_continuous(layout, "linearize")
     inputs = np.asarray(inputs, dtype=float).reshape(layout.n_inputs)
     point = _regressors(layout, np.array([float(output)]), inputs)[:, 0]
     gradient = _gradient(program, point)
@@ -337,6 +349,7 @@ def state_update(program: Program, layout: SimulationLayout, state: np.ndarray,
     python-control's ``NonlinearIOSystem``. ``state`` has one entry per state of
     ``Linearization.state_names``; it is not modified.
     """
+    _refuse_continuous(layout, "state_update")
     state_rows, input_rows = _state_layout(layout)
     state = np.asarray(state, dtype=float)
     row = np.zeros((layout.n_features, 1))

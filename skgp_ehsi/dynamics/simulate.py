@@ -226,7 +226,7 @@ def simulate_free_run(
         None means ``DynamicFeatures()``: ``x1, x2, x3`` with measured speed and no lags.
     divergence_bound : float or None, default=None
         The run stops when a predicted ``|position|`` exceeds it or is not finite, or when
-        the speed the model reads (if it reads one) turns non-finite. None means 1000 times the
+        the speed derived from the predictions turns non-finite. None means 1000 times the
         largest ``|initial_position|`` (1000 if that is 0).
 
     Returns
@@ -461,7 +461,7 @@ def predict_k_step(
     lagged = sliding_window_view(columns.command, Q + 1)[:, ::-1]
     windows = sliding_window_view(lagged, starts.size, axis=0)[max_lag - Q : max_lag - Q + k]
     bound = default_bound(columns.position, divergence_bound)
-    positions, steps = run_steps(plan, position, speed[starts], windows, bound)
+    positions, steps = run_steps(plan, position, speed[starts], windows, bound, last_only=True)
     diverged = steps >= 0
     index = starts + k
     predicted = positions[-1]

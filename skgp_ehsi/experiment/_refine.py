@@ -110,7 +110,8 @@ class RefinementProblem:
 
         The engine's one stepping loop, :func:`~skgp_ehsi.gp.simulation.simulate`, with
         ``hold_at_band``: outside the band (or NaN) a trajectory is held at the edge, a large
-        but finite residual that tells the optimiser "worse" where NaN would stop it. The
+        but finite residual that tells the optimiser "worse" where NaN would stop it (NaN
+        remains after a speed overflow only; :meth:`residuals` holds it too). The
         compiled loop runs one parameter vector per call; numpy runs them all in one pass,
         each segment once per vector, the constants as parameter rows.
         """
@@ -131,9 +132,14 @@ class RefinementProblem:
         return outputs.T.reshape(n_thetas, n_segments, self.horizon)
 
     def residuals(self, program: Program, thetas: np.ndarray) -> np.ndarray:
-        """Simulated minus measured, flattened per parameter vector: (n_thetas, n_residuals)."""
+        """Simulated minus measured, flattened per parameter vector: (n_thetas, n_residuals).
+
+        A segment ended by a speed that overflowed (the one divergence that holding at the
+        band leaves) counts as held at the lower edge from there on, so that every residual
+        stays finite."""
         thetas = np.atleast_2d(thetas)
-        return (self.simulate(program, thetas) - self.measured).reshape(thetas.shape[0], -1)
+        simulated = np.nan_to_num(self.simulate(program, thetas), nan=self.band[0])
+        return (simulated - self.measured).reshape(thetas.shape[0], -1)
 
     def rms(self, program: Program) -> float:
         """RMS simulation error of the program with its own constants."""

@@ -26,7 +26,8 @@ def resolve_model(model: Any, feature_names: Sequence[str] | None = None) -> Mod
     A fitted estimator gives ``program_`` (linear scaling included) and its inputs named as in
     ``expression_``: a ``GPRegressor``'s ``n_features_in_`` features, a
     ``GPSystemIdentifier``'s regressors ``feature_names_[0]`` (the first output's one-step
-    model: its lagged outputs, inputs and derivatives in, the next increment or output out). A
+    model: its lagged outputs, inputs and derivatives in; the next increment or output out, or
+    with ``target="derivative"`` the time derivative of its highest state). A
     program or text has as many inputs as ``feature_names``, or as the highest ``x<i>`` it
     uses.
     """

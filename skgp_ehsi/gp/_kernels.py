@@ -161,8 +161,8 @@ def evaluate_block(ops, constants, starts, rows, out, stack):  # pragma: no cove
 @njit(cache=True, nogil=True, error_model="numpy")
 def simulate_segments(ops, constants, size, intercept, slope, exogenous, y0, y_lags,
                       derivatives0, active, lower, upper, input_slots, lag_slot,
-                      n_features, increment, dt, alpha, stop, hold, outputs, diverged_at,
-                      stack):  # pragma: no cover - compiled
+                      n_features, increment, continuous, dt, alpha, stop, hold, outputs,
+                      diverged_at, stack):  # pragma: no cover - compiled
     """The stepping loop of :func:`skgp_ehsi.gp.simulation.step_segments` for a program, step
     for step; returns False when ``stop`` and a segment diverged."""
     horizon, n_segments = active.shape
@@ -172,6 +172,11 @@ def simulate_segments(ops, constants, size, intercept, slope, exogenous, y0, y_l
     rows = np.empty((n_features, n_segments))
     following = np.empty(n_segments)
     updates = np.empty(n_derivatives)
+    integrated = np.empty((n_derivatives, n_segments))  # a continuous model's new states
+    n_stages = 4 if continuous else 0  # the Runge-Kutta stages' work arrays, made once
+    base = np.empty((n_derivatives + 1, n_segments if continuous else 0))
+    trial = np.empty_like(base)
+    slopes = np.empty((n_stages, n_derivatives + 1, base.shape[1]))
     scaled = slope != 1.0 or intercept != 0.0
     for j in range(horizon):
         rows[0] = y
@@ -181,14 +186,19 @@ def simulate_segments(ops, constants, size, intercept, slope, exogenous, y0, y_l
             rows[input_slots[e]] = exogenous[j, e]
         for p in range(n_lags):
             rows[lag_slot + p] = lags[p]
-        for first in range(0, n_segments, LANES):
-            n = min(LANES, n_segments - first)
-            run(ops, constants, 0, size, rows, first, n, stack)
-            for k in range(n):
-                change = stack[0, k]
-                if scaled:
-                    change = intercept + slope * change
-                following[first + k] = y[first + k] + change if increment else change
+        if continuous:
+            _runge_kutta_step(ops, constants, size, intercept, slope, scaled, rows, y,
+                              derivatives, dt, following, integrated, stack, base, trial,
+                              slopes)
+        else:
+            for first in range(0, n_segments, LANES):
+                n = min(LANES, n_segments - first)
+                run(ops, constants, 0, size, rows, first, n, stack)
+                for k in range(n):
+                    change = stack[0, k]
+                    if scaled:
+                        change = intercept + slope * change
+                    following[first + k] = y[first + k] + change if increment else change
         for s in range(n_segments):
             on = active[j, s] and alive[s]
             value = following[s]
@@ -202,7 +212,10 @@ def simulate_segments(ops, constants, size, intercept, slope, exogenous, y0, y_l
             old, new = y[s], following[s]
             finite = True
             for d in range(n_derivatives):
-                updated = alpha * derivatives[d, s] + (1.0 - alpha) * ((new - old) / dt)
+                if continuous:
+                    updated = integrated[d, s]
+                else:
+                    updated = alpha * derivatives[d, s] + (1.0 - alpha) * ((new - old) / dt)
                 old, new = derivatives[d, s], updated
                 updates[d] = updated
                 finite = finite and np.isfinite(updated)
@@ -224,6 +237,48 @@ def simulate_segments(ops, constants, size, intercept, slope, exogenous, y0, y_l
             y[s] = following[s]
             outputs[j, s] = following[s] if alive[s] else np.nan
     return True
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _runge_kutta_step(ops, constants, size, intercept, slope, scaled, rows, y, derivatives,
+                      dt, following, integrated, stack, base, trial,
+                      slopes):  # pragma: no cover - compiled
+    """``skgp_ehsi.gp.simulation._runge_kutta_step``, the same operations in the same order:
+    the state ``(y, y', ..., y^(n))`` one period on, the program giving ``y^(n+1)``;
+    ``base``, ``trial`` and ``slopes`` are work arrays."""
+    n_derivatives, n_segments = derivatives.shape
+    n_states = n_derivatives + 1
+    for s in range(n_segments):
+        base[0, s] = y[s]
+        for d in range(n_derivatives):
+            base[1 + d, s] = derivatives[d, s]
+    for stage in range(4):
+        step = 0.0 if stage == 0 else (0.5 * dt if stage < 3 else dt)
+        for i in range(n_states):
+            for s in range(n_segments):
+                value = base[i, s] if stage == 0 else base[i, s] + step * slopes[stage - 1, i, s]
+                trial[i, s] = value
+                rows[i, s] = value
+        for first in range(0, n_segments, LANES):
+            n = min(LANES, n_segments - first)
+            run(ops, constants, 0, size, rows, first, n, stack)
+            for k in range(n):
+                change = stack[0, k]
+                if scaled:
+                    change = intercept + slope * change
+                slopes[stage, n_derivatives, first + k] = change
+        for i in range(n_derivatives):
+            for s in range(n_segments):
+                slopes[stage, i, s] = trial[i + 1, s]
+    sixth = dt / 6.0
+    for s in range(n_segments):
+        for i in range(n_states):
+            value = base[i, s] + sixth * (slopes[0, i, s] + 2.0 * slopes[1, i, s]
+                                          + 2.0 * slopes[2, i, s] + slopes[3, i, s])
+            if i == 0:
+                following[s] = value
+            else:
+                integrated[i - 1, s] = value
 
 
 # -- interval bounds (skgp_ehsi.gp.intervals.output_bounds, compiled) --------------------------

@@ -189,7 +189,8 @@ def simulate_segments(program: Program, intercept: float, slope: float, data: An
         ops, constants, program.size, float(intercept), float(slope), data.exogenous,
         data.y0, data.y_lags, data.derivatives0, data.active, data.lower, data.upper,
         layout.input_slots, int(layout.lag_slot),
-        int(layout.n_features), bool(layout.increment), float(layout.sampling_period),
+        int(layout.n_features), bool(layout.increment), bool(layout.continuous),
+        float(layout.sampling_period),
         float(layout.alpha), bool(stop_on_divergence), bool(hold_at_band), outputs, diverged_at,
         stack)
     return (outputs, diverged_at) if finished else None

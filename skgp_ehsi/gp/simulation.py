@@ -54,6 +54,13 @@ class SimulationLayout:
     Rows, in order: the output ``y``; its ``n_derivatives`` filtered derivatives (speed, then
     acceleration); the ``n_inputs`` inputs; ``output_lags`` earlier outputs; then for each input
     its ``input_lags`` earlier values. Lags before a record's first sample repeat that sample.
+
+    The model's value is the next output (``increment=False``) or its increment (``True``).
+    With ``continuous`` it is a time derivative instead, of the output's highest derivative
+    state: ``dy/dt = f`` without derivatives, ``d2y/dt2 = f`` with the speed, and so on. The
+    derivative states are then the model's own (the speed is the integral of the
+    acceleration, not a filtered difference), and each sampling period is integrated by the
+    classical fourth-order Runge-Kutta method with the inputs and lags held over the period.
     """
 
     n_inputs: int
@@ -64,10 +71,19 @@ class SimulationLayout:
     alpha: float = 0.0
     derivative_step: Callable | None = None
     increment: bool = True
+    continuous: bool = False
 
     def __post_init__(self) -> None:
-        if self.n_derivatives and self.derivative_step is None:
+        if self.continuous and self.increment:
+            raise ValueError("A continuous-time model gives a derivative, not an increment: "
+                             "pass increment=False with continuous=True.")
+        if self.n_derivatives and self.derivative_step is None and not self.continuous:
             raise ValueError("n_derivatives > 0 needs the derivative_step filter.")
+
+    @property
+    def value_at_rest(self) -> bool:
+        """Is the model's value 0 where the output holds still (an increment, a derivative)?"""
+        return self.increment or self.continuous
 
     @property
     def n_features(self) -> int:
@@ -127,8 +143,11 @@ def one_step_data(trajectories: Sequence[Trajectory], layout: SimulationLayout) 
     """The one-step regression problem of the records: rows ``k`` paired with ``k + 1``.
 
     The target is ``y[k+1] - y[k]`` when ``layout.increment`` (the increment keeps the trivial
-    ``y[k+1] = y[k]`` from dominating at fast sampling), else ``y[k+1]``. Pairs never span two
-    records, and start at ``k = max_lag``, where every lag is measured (as the simulations do).
+    ``y[k+1] = y[k]`` from dominating at fast sampling), else ``y[k+1]``; for a
+    ``continuous`` layout, the forward difference of the highest derivative state over the
+    sampling period (of ``y`` itself without derivatives), the Euler estimate of the
+    derivative the model gives. Pairs never span two records, and start at ``k = max_lag``,
+    where every lag is measured (as the simulations do).
     """
     blocks, targets = [], []
     for trajectory in trajectories:
@@ -141,7 +160,12 @@ def one_step_data(trajectories: Sequence[Trajectory], layout: SimulationLayout) 
         rows[layout.lag_slot : layout.lag_slot + layout.output_lags] = lags
         blocks.append(rows)
         following = trajectory.y[times + 1]
-        targets.append(following - y if layout.increment else following)
+        if layout.continuous:
+            highest = (trajectory.derivatives[layout.n_derivatives - 1]
+                       if layout.n_derivatives else trajectory.y)
+            targets.append((highest[times + 1] - highest[times]) / layout.sampling_period)
+        else:
+            targets.append(following - y if layout.increment else following)
     rows = np.ascontiguousarray(np.concatenate(blocks, axis=1))
     y = np.concatenate(targets)
     return FitData(rows, y, np.ones_like(y))
@@ -270,10 +294,12 @@ def simulate(
     segment left the band or turned non-finite (-1 if never). With ``stop_on_divergence`` the
     first divergence returns None at once, which is all a fitness needs. With
     ``hold_at_band`` an output outside the band is held at its nearest edge (NaN at the lower
-    one) and the segment goes on, so nothing diverges: an output-error optimiser gets a large
-    but finite residual that says "worse" where NaN would stop it. ``engine="compiled"``
-    runs this whole loop in one call of :func:`~skgp_ehsi.gp.compiled.simulate_segments`
-    where the program's primitives and the layout's derivative filter allow; otherwise, and
+    one) and the segment goes on, so no output leaves the band: an output-error optimiser gets
+    a large but finite residual that says "worse" where NaN would stop it (only a derivative
+    state that overflows still ends a segment, which a band from measured data rules out).
+    ``engine="compiled"`` runs this whole loop in one call of
+    :func:`~skgp_ehsi.gp.compiled.simulate_segments` where the program's primitives and the
+    layout's derivative filter allow; otherwise, and
     with the numpy engine, it runs here.
 
     ``parameters`` (n_parameters, S), if given, are rows read after the layout's features
@@ -306,15 +332,18 @@ def step_segments(
     stop_on_divergence: bool = True,
     hold_at_band: bool = False,
     parameters: np.ndarray | None = None,
+    last_only: bool = False,
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """The stepping loop: advance every segment of ``data`` on the one-step ``model``.
 
     ``model(rows)`` maps feature rows (n_features, n) in the layout of ``data`` to the ``n``
-    next outputs (or their increments, as ``data.layout.increment`` says); :func:`simulate`
-    passes a program's evaluation, :mod:`skgp_ehsi.dynamics` a fitted scikit-learn model's
-    ``predict``. Once a segment has diverged the model sees only the segments still running,
-    and once none is left the loop ends. Returns ``(outputs, diverged_at)`` as
-    :func:`simulate` does; its keywords mean the same.
+    next outputs (their increments, or a continuous layout's derivative: see
+    :class:`SimulationLayout`); :func:`simulate` passes a program's evaluation,
+    :mod:`skgp_ehsi.dynamics` a fitted scikit-learn model's ``predict``. Once a segment has
+    diverged the model sees only the segments still running, and once none is left the loop
+    ends. Returns ``(outputs, diverged_at)`` as :func:`simulate` does; its keywords mean the
+    same. With ``last_only`` ``outputs`` holds the last step alone, shape (1, S): what a
+    k-step prediction over many windows needs, in ``S`` values instead of ``horizon * S``.
 
     The divergence rule, the same in the compiled twin of this loop: an output that is not
     inside ``[data.lower, data.upper]`` (so NaN too), or a derivative state that turns
@@ -331,7 +360,7 @@ def step_segments(
         rows[layout.n_features:] = parameters
     input_slots, lag_slot = layout.input_slots, layout.lag_slot
     y, lags, derivatives = data.y0.copy(), data.y_lags.copy(), data.derivatives0.copy()
-    outputs = np.full((data.horizon, S), np.nan)
+    outputs = np.full((1 if last_only else data.horizon, S), np.nan)
     diverged_at = np.full(S, -1)
     alive = np.ones(S, dtype=bool)
     running = None  # every segment; the indices of those still running after a divergence
@@ -342,23 +371,24 @@ def step_segments(
             rows[1 : 1 + n_derivatives] = derivatives
             rows[input_slots] = data.exogenous[j]
             rows[lag_slot : lag_slot + P] = lags
-            if running is None:
-                change = model(rows)
+            if layout.continuous:
+                following, updates = _runge_kutta_step(model, rows, running, y, derivatives, dt)
             else:
-                change = np.full(S, np.nan)
-                change[running] = model(rows[:, running])
-            following = y + change if layout.increment else change
+                following = _value(model, rows, running)
+                if layout.increment:
+                    following = y + following
             active = data.active[j] & alive
             if hold_at_band:
                 # fmax before fmin: NaN goes to the lower edge, as the compiled loop does.
                 held = np.fmin(np.fmax(following, data.lower), data.upper)
                 following = np.where(active, held, following)
-            # Speed from the output, acceleration from the speed: the training filter.
-            updates = np.empty((n_derivatives, S))
-            source_old, source_new = y, following
-            for d in range(n_derivatives):
-                updates[d] = step_filter(derivatives[d], source_old, source_new, dt, alpha)
-                source_old, source_new = derivatives[d], updates[d]
+            if not layout.continuous:
+                # Speed from the output, acceleration from the speed: the training filter.
+                updates = np.empty((n_derivatives, S))
+                source_old, source_new = y, following
+                for d in range(n_derivatives):
+                    updates[d] = step_filter(derivatives[d], source_old, source_new, dt, alpha)
+                    source_old, source_new = derivatives[d], updates[d]
             # "not inside" rather than "outside", so NaN counts as diverged too.
             bad = active & ~((following >= data.lower) & (following <= data.upper))
             if n_derivatives:
@@ -376,10 +406,39 @@ def step_segments(
                 lags[1:] = lags[:-1].copy()
                 lags[0] = y
             y = following
-            outputs[j] = np.where(alive, following, np.nan)
+            outputs[0 if last_only else j] = np.where(alive, following, np.nan)
             if running is not None and running.size == 0:
                 break
     return outputs, diverged_at
+
+
+def _value(model: Callable[[np.ndarray], np.ndarray], rows: np.ndarray,
+           running: np.ndarray | None) -> np.ndarray:
+    """The model on every segment's rows, or on the running ones only (NaN for the rest)."""
+    if running is None:
+        return model(rows)
+    value = np.full(rows.shape[1], np.nan)
+    value[running] = model(rows[:, running])
+    return value
+
+
+def _runge_kutta_step(model, rows, running, y, derivatives, dt):
+    """The output and its derivative states one period on, by the classical Runge-Kutta
+    method: the state is ``(y, y', ..., y^(n))`` and the model gives ``y^(n+1)``; the inputs
+    and lags in ``rows`` are held over the period. Writes the stages' states into ``rows``."""
+    n_derivatives = derivatives.shape[0]
+    state = np.concatenate([y[None, :], derivatives])
+
+    def slope(at: np.ndarray) -> np.ndarray:
+        rows[: 1 + n_derivatives] = at
+        return np.concatenate([at[1:], _value(model, rows, running)[None, :]])
+
+    k1 = slope(state)
+    k2 = slope(state + (0.5 * dt) * k1)
+    k3 = slope(state + (0.5 * dt) * k2)
+    k4 = slope(state + dt * k3)
+    following = state + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return following[0], following[1:]
 
 
 def constants_as_features(program: Program, first_feature: int) -> Program:
@@ -407,7 +466,7 @@ def _compiled_simulation_applies(program: Program, layout: SimulationLayout) -> 
 
     if not compilable(program.function_set):
         return False
-    return not layout.n_derivatives or _is_filtered_difference(
+    return layout.continuous or not layout.n_derivatives or _is_filtered_difference(
         layout.derivative_step, layout.sampling_period, layout.alpha)
 
 

@@ -70,7 +70,7 @@ def _reference_losses(data: FitData, simulation: SimulationData, fitness: Fitnes
     rows = simulation.active
     held = np.broadcast_to(simulation.y0, simulation.target.shape)[rows]
     sim = fitness.loss(simulation.target[rows], held, np.ones(held.size))
-    still = np.zeros_like(data.y) if simulation.layout.increment else data.rows[0]
+    still = np.zeros_like(data.y) if simulation.layout.value_at_rest else data.rows[0]
     one = fitness.loss(data.y, still, data.sample_weight)
     return (sim if np.isfinite(sim) and sim > 0 else 1.0), (
         one if np.isfinite(one) and one > 0 else 1.0)

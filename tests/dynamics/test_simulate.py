@@ -269,6 +269,19 @@ def test_non_finite_speed_counts_as_divergence():
     assert np.all(np.isfinite(result.speed))
 
 
+def test_non_finite_speed_counts_as_divergence_for_a_model_that_does_not_read_it():
+    # The speed is in the result even when the model ignores it; it never goes non-finite
+    # beside a finite position.
+    model = FunctionModel(lambda X: X[:, 0] + 1e300, n_features=2).fit()
+    with pytest.warns(SimulationDivergedWarning):
+        result = simulate_free_run(
+            model, np.zeros(5), 0.0, sampling_period=1e-10, divergence_bound=1e308,
+            features=DynamicFeatures(speed=None),
+        )
+    assert result.diverged_at == 1
+    assert np.all(np.isfinite(result.speed)) and np.all(np.isfinite(result.position))
+
+
 def test_one_diverging_trajectory_does_not_stop_the_others():
     model = FunctionModel(lambda X: X[:, 0] + X[:, 2]).fit()
     commands = np.stack([np.zeros(40), np.full(40, 200.0), np.ones(40)])
@@ -292,6 +305,21 @@ def test_one_step_ahead_equals_the_pipeline_prediction():
     one_step = model.predict(record.iloc[:-1])[2:]
     np.testing.assert_allclose(prediction.position, one_step, rtol=0, atol=1e-15)
     np.testing.assert_array_equal(prediction.measured, record["position"].to_numpy()[3:])
+
+
+def test_k_step_with_more_position_lags_than_command_lags_matches_free_runs():
+    # Every window reads the commands of its own samples, whatever the lags: a window from
+    # row s is the free run from the measured positions s - 3 .. s.
+    record = narx_record()
+    model = fitted_pipeline(record, speed=None, position_lags=3, command_lags=1)
+    k = 4
+    prediction = predict_k_step(model, record, k)
+    command, position = record["command"].to_numpy(), record["position"].to_numpy()
+    for s in (3, 50, 200, len(record) - 1 - k):
+        run = simulate_free_run(model, command[s - 3 : s + k + 1], position[s - 3 : s + 1])
+        assert prediction.index[s - 3] == s + k
+        # To rounding: the linear fast path multiplies 1 row here and ~300 there.
+        assert prediction.position[s - 3] == pytest.approx(run.position[-1], rel=1e-13)
 
 
 def test_k_step_windows_run_in_one_batch_and_match_free_runs():

@@ -101,8 +101,8 @@ def test_programs_in_one_block_do_not_disturb_each_other(kernels):
 
 
 def simulate(kernels, text, y0, horizon, *, n_derivatives=0, derivatives=None, inputs=None,
-             lags=None, lower=-100.0, upper=100.0, increment=False, dt=1.0, alpha=0.0,
-             stop=False, hold=False, active=None, intercept=0.0, slope=1.0):
+             lags=None, lower=-100.0, upper=100.0, increment=False, continuous=False, dt=1.0,
+             alpha=0.0, stop=False, hold=False, active=None, intercept=0.0, slope=1.0):
     """simulate_segments on a layout of the output, its derivatives, inputs and lags."""
     y0 = np.asarray(y0, dtype=np.float64)
     n_segments = y0.size
@@ -123,8 +123,25 @@ def simulate(kernels, text, y0, horizon, *, n_derivatives=0, derivatives=None, i
     finished = kernels.simulate_segments(
         opcodes(kernels, program), program.constants, program.size, intercept, slope, exogenous,
         y0, y_lags, derivatives0, active, lower, upper, input_slots, lag_slot, n_features,
-        increment, dt, alpha, stop, hold, outputs, diverged_at, stack)
+        increment, continuous, dt, alpha, stop, hold, outputs, diverged_at, stack)
     return finished, outputs, diverged_at
+
+
+def test_a_continuous_model_steps_by_runge_kutta(kernels):
+    # dy/dt = -y from 1 over a period of 0.1: each step multiplies by the method's factor.
+    h = 0.1
+    factor = 1.0 - h + h**2 / 2 - h**3 / 6 + h**4 / 24
+    finished, outputs, _ = simulate(kernels, "-1 * x0", [1.0], 3, continuous=True, dt=h)
+    assert finished
+    np.testing.assert_allclose(outputs[:, 0], factor ** np.arange(1, 4), rtol=1e-15)
+
+
+def test_a_continuous_models_speed_is_its_integrated_state(kernels):
+    # y'' = 2 from rest: the speed grows by 2 h a step and y by h^2 (exact for Runge-Kutta).
+    h = 0.5
+    _, outputs, _ = simulate(kernels, "2 + 0 * x0", [0.0], 3, n_derivatives=1,
+                             continuous=True, dt=h)
+    np.testing.assert_allclose(outputs[:, 0], (h * np.arange(1, 4)) ** 2, rtol=1e-15)
 
 
 def test_a_segment_that_leaves_the_band_diverges_and_stops_there(kernels):

@@ -10,6 +10,7 @@ import pytest
 from _plants import ALPHA, DT, TAU, evolution_config, layout, plant, trajectory
 
 from skgp_ehsi.dynamics import DynamicFeatures, speed_step
+from skgp_ehsi.gp.evaluate import evaluate
 from skgp_ehsi.gp.evolution import evolve
 from skgp_ehsi.gp.fitness import BUILTIN_METRICS
 from skgp_ehsi.gp.parse import parse
@@ -176,6 +177,19 @@ def test_the_loop_steps_any_model_and_hands_it_only_the_segments_still_running()
     np.testing.assert_array_equal(outputs[:, running][data.active[:, running]],
                                   np.broadcast_to(data.y0[running], outputs[:, running].shape)
                                   [data.active[:, running]])
+
+
+def test_last_only_keeps_the_last_step_of_every_segment():
+    p, _, u = plant(200, 7)
+    data = make_simulation_data([trajectory(p, u)], layout(), None)
+    data = make_simulation_data([trajectory(p, u)] * 3, layout(), 60)
+    for text in [TRUE_INCREMENT, "x0 * 0.2 * x2 * x2", "x0 * 3"]:
+        program = parse(text, names(3))
+        full = simulate(program, 0.0, 1.0, data, stop_on_divergence=False)
+        last = step_segments(lambda rows, program=program: evaluate(program, rows), data,
+                             stop_on_divergence=False, last_only=True)
+        np.testing.assert_array_equal(last[1], full[1])
+        np.testing.assert_array_equal(last[0], full[0][-1:])
 
 
 def test_parameter_rows_step_each_segment_with_its_own_constants():
