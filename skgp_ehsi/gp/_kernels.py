@@ -177,7 +177,6 @@ def simulate_segments(ops, constants, size, intercept, slope, exogenous, y0, y_l
     base = np.empty((n_derivatives + 1, n_segments if continuous else 0))
     trial = np.empty_like(base)
     slopes = np.empty((n_stages, n_derivatives + 1, base.shape[1]))
-    scaled = slope != 1.0 or intercept != 0.0
     for j in range(horizon):
         rows[0] = y
         for d in range(n_derivatives):
@@ -187,18 +186,13 @@ def simulate_segments(ops, constants, size, intercept, slope, exogenous, y0, y_l
         for p in range(n_lags):
             rows[lag_slot + p] = lags[p]
         if continuous:
-            _runge_kutta_step(ops, constants, size, intercept, slope, scaled, rows, y,
-                              derivatives, dt, following, integrated, stack, base, trial,
-                              slopes)
+            _runge_kutta_step(ops, constants, size, intercept, slope, rows, y, derivatives, dt,
+                              following, integrated, stack, base, trial, slopes)
         else:
-            for first in range(0, n_segments, LANES):
-                n = min(LANES, n_segments - first)
-                run(ops, constants, 0, size, rows, first, n, stack)
-                for k in range(n):
-                    change = stack[0, k]
-                    if scaled:
-                        change = intercept + slope * change
-                    following[first + k] = y[first + k] + change if increment else change
+            _scaled_values(ops, constants, size, intercept, slope, rows, stack, following)
+            if increment:
+                for s in range(n_segments):
+                    following[s] = y[s] + following[s]
         for s in range(n_segments):
             on = active[j, s] and alive[s]
             value = following[s]
@@ -239,9 +233,24 @@ def simulate_segments(ops, constants, size, intercept, slope, exogenous, y0, y_l
     return True
 
 
+@njit(inline="always", nogil=True, error_model="numpy")
+def _scaled_values(ops, constants, size, intercept, slope, rows, stack,
+                   out):  # pragma: no cover - compiled
+    """``intercept + slope * program`` on every column of ``rows``, into ``out``."""
+    scaled = slope != 1.0 or intercept != 0.0
+    for first in range(0, out.size, LANES):
+        n = min(LANES, out.size - first)
+        run(ops, constants, 0, size, rows, first, n, stack)
+        for k in range(n):
+            change = stack[0, k]
+            if scaled:
+                change = intercept + slope * change
+            out[first + k] = change
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
-def _runge_kutta_step(ops, constants, size, intercept, slope, scaled, rows, y, derivatives,
-                      dt, following, integrated, stack, base, trial,
+def _runge_kutta_step(ops, constants, size, intercept, slope, rows, y, derivatives, dt,
+                      following, integrated, stack, base, trial,
                       slopes):  # pragma: no cover - compiled
     """``skgp_ehsi.gp.simulation._runge_kutta_step``, the same operations in the same order:
     the state ``(y, y', ..., y^(n))`` one period on, the program giving ``y^(n+1)``;
@@ -259,14 +268,8 @@ def _runge_kutta_step(ops, constants, size, intercept, slope, scaled, rows, y, d
                 value = base[i, s] if stage == 0 else base[i, s] + step * slopes[stage - 1, i, s]
                 trial[i, s] = value
                 rows[i, s] = value
-        for first in range(0, n_segments, LANES):
-            n = min(LANES, n_segments - first)
-            run(ops, constants, 0, size, rows, first, n, stack)
-            for k in range(n):
-                change = stack[0, k]
-                if scaled:
-                    change = intercept + slope * change
-                slopes[stage, n_derivatives, first + k] = change
+        _scaled_values(ops, constants, size, intercept, slope, rows, stack,
+                       slopes[stage, n_derivatives])
         for i in range(n_derivatives):
             for s in range(n_segments):
                 slopes[stage, i, s] = trial[i + 1, s]
