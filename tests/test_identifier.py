@@ -268,7 +268,7 @@ def test_a_continuous_time_model_identifies_a_first_order_plant():
     u, u_val = steps(rng, 400, width=20), steps(rng, 400, width=20)
     y, y_val = continuous_first_order(u), continuous_first_order(u_val)
     settings = SMALL | {"generations": 10, "population_size": 100}
-    errors, poles = [], []
+    errors, rest_points = [], []
     for seed in range(3):
         model = GPSystemIdentifier(target="derivative", speed=None, sampling_period=0.05,
                                    **(settings | {"random_state": seed})).fit(u[:, None], y)
@@ -276,11 +276,11 @@ def test_a_continuous_time_model_identifies_a_first_order_plant():
         errors.append(np.sqrt(np.mean((prediction - y_val) ** 2)) / y_val.std())
         # The model is dy/dt = f: at rest under u = 0.3 the plant holds 1.5 tanh(0.6).
         (equilibrium,) = model.equilibria(0.3)
-        poles.append(equilibrium)
+        rest_points.append(equilibrium)
     # Measured on seeds 0-2 (numpy 2.3.5, numba 0.68.1): 0.18-0.26 % of the output's spread,
     # the equilibria within 0.0005 of the plant's 0.8054.
     assert max(errors) < 0.02, errors
-    np.testing.assert_allclose(poles, 1.5 * np.tanh(0.6), atol=0.005)
+    np.testing.assert_allclose(rest_points, 1.5 * np.tanh(0.6), atol=0.005)
 
 
 def test_a_continuous_time_model_has_no_discrete_linearisation_yet():
