@@ -315,6 +315,7 @@ def simulate(
 
         return simulate_segments(program, intercept, slope, data, stop_on_divergence,
                                  hold_at_band)
+
     def change_of(rows: np.ndarray) -> np.ndarray:
         change = evaluate(program, rows)
         if slope != 1.0 or intercept != 0.0:
