@@ -7,7 +7,8 @@ import pytest
 from skgp_ehsi.experiment._figures import FIGURE_NAMES, write_figures
 
 matplotlib = pytest.importorskip(
-    "matplotlib", reason="the figures need matplotlib, the optional plot extra")
+    "matplotlib", reason="the figures need matplotlib, the optional plot extra; the test "
+    "extra installs it, so CI runs these")
 matplotlib.use("Agg")
 
 PNG = b"\x89PNG\r\n\x1a\n"

@@ -9,7 +9,8 @@ import pytest
 from skgp_ehsi import cli
 from skgp_ehsi.datasets import load_actuator_records
 
-pytest.importorskip("matplotlib", reason="the figures need matplotlib, the optional plot extra")
+pytest.importorskip("matplotlib", reason="the figures need matplotlib, the optional plot "
+                    "extra; the test extra installs it, so CI runs these")
 
 
 class _Page(HTMLParser):
