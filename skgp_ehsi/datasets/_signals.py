@@ -58,20 +58,31 @@ def _resolve_time(time: Any, n_samples: int | None, sampling_period: float | Non
     return t
 
 
-def _check_positive(value: Any, name: str) -> float:
+def _check_number(value: Any, name: str) -> None:
+    # bool is an int to Python, but amplitude=True is a mistake, not 1.0.
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise TypeError(f"{name} must be a number, got {type(value).__name__}.")
+
+
+def _check_positive(value: Any, name: str) -> float:
+    _check_number(value, name)
     if not (math.isfinite(value) and value > 0):
         raise ValueError(f"{name} must be finite and > 0, got {value!r}.")
     return float(value)
 
 
 def _check_finite(value: Any, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}.")
+    _check_number(value, name)
     if not math.isfinite(value):
         raise ValueError(f"{name} must be finite, got {value!r}.")
     return float(value)
+
+
+def _check_non_negative(value: Any, name: str) -> float:
+    value = _check_finite(value, name)
+    if value < 0:
+        raise ValueError(f"{name} must be >= 0, got {value!r}.")
+    return value
 
 
 def step_signal(
@@ -159,9 +170,7 @@ def sine_signal(
     array([ 0.,  2.,  0., -2.])
     """
     t = _resolve_time(time, n_samples, sampling_period)
-    amplitude = _check_finite(amplitude, "amplitude")
-    if amplitude < 0:
-        raise ValueError(f"amplitude must be >= 0, got {amplitude!r}.")
+    amplitude = _check_non_negative(amplitude, "amplitude")
     frequency = _check_positive(frequency, "frequency")
     phase, offset = _check_finite(phase, "phase"), _check_finite(offset, "offset")
     return offset + amplitude * np.sin(2.0 * np.pi * frequency * t + phase)
@@ -209,9 +218,7 @@ def chirp_signal(
     """
     t = _resolve_time(time, n_samples, sampling_period)
     f0, f1 = _check_positive(f_start, "f_start"), _check_positive(f_end, "f_end")
-    amplitude = _check_finite(amplitude, "amplitude")
-    if amplitude < 0:
-        raise ValueError(f"amplitude must be >= 0, got {amplitude!r}.")
+    amplitude = _check_non_negative(amplitude, "amplitude")
     offset = _check_finite(offset, "offset")
     if method not in ("linear", "logarithmic"):
         raise ValueError(f"method must be 'linear' or 'logarithmic', got {method!r}.")
@@ -357,6 +364,8 @@ def prbs_signal(
     clock = _check_positive(clock_period, "clock_period")
     if np.ndim(amplitude) == 0:
         high = _check_finite(amplitude, "amplitude")
+        # Not _check_non_negative: like the pair's messages below, this one echoes the
+        # argument as given.
         if high < 0:
             raise ValueError(f"amplitude must be >= 0, got {amplitude!r}.")
         low = -high
