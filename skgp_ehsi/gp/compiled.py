@@ -20,6 +20,7 @@ Programs with a custom primitive are left to the numpy engine by the caller
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from typing import Any
 
@@ -82,32 +83,21 @@ def _operations(program: Program) -> np.ndarray:
     return codes
 
 
-_KERNEL = None
-
-
+@functools.cache
 def _kernels():
     """The compiled loops (evaluation, simulation); numba compiles or loads them on first call."""
-    global _KERNEL
-    if _KERNEL is None:
-        from . import _kernels
+    from . import _kernels
 
-        _KERNEL = (_kernels.evaluate_block, _kernels.simulate_segments,
-                   _kernels.interval_bounds)
-    return _KERNEL
+    return (_kernels.evaluate_block, _kernels.simulate_segments, _kernels.interval_bounds)
 
 
-_TAPE_KERNEL = None
-
-
+@functools.cache
 def _tape_kernels():
     """The compiled forward and reverse passes of :class:`CompiledTape`."""
-    global _TAPE_KERNEL
-    if _TAPE_KERNEL is None:
-        from . import _tape_kernels
+    from . import _tape_kernels
 
-        _TAPE_KERNEL = (_tape_kernels.tape_structure, _tape_kernels.tape_forward,
-                        _tape_kernels.tape_jacobian, _tape_kernels.levenberg_marquardt)
-    return _TAPE_KERNEL
+    return (_tape_kernels.tape_structure, _tape_kernels.tape_forward,
+            _tape_kernels.tape_jacobian, _tape_kernels.levenberg_marquardt)
 
 
 def _kernel():
