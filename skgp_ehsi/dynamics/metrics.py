@@ -41,6 +41,11 @@ def _check_pair(y_true: Any, y_pred: Any) -> tuple[np.ndarray, np.ndarray]:
     return a, b
 
 
+def _rms(a: np.ndarray, b: np.ndarray) -> float:
+    # Eq. 3, once: nrmse must stay rms_error over a spread.
+    return float(np.sqrt(np.mean((a - b) ** 2)))
+
+
 def rms_error(y_true: Any, y_pred: Any) -> float:
     """Root-mean-square error, the paper's Eq. 3: ``sqrt(mean((y - yhat) ** 2))``.
 
@@ -67,7 +72,7 @@ def rms_error(y_true: Any, y_pred: Any) -> float:
     1.7320508075688772
     """
     a, b = _check_pair(y_true, y_pred)
-    return float(np.sqrt(np.mean((a - b) ** 2)))
+    return _rms(a, b)
 
 
 def nrmse(y_true: Any, y_pred: Any, *, normalization: str = "std") -> float:
@@ -109,7 +114,7 @@ def nrmse(y_true: Any, y_pred: Any, *, normalization: str = "std") -> float:
         raise ValueError(f"normalization must be 'std' or 'range', got {normalization!r}.")
     if scale == 0.0:
         raise ValueError(f"y_true is constant, so its {normalization} is 0 and cannot normalise.")
-    return float(np.sqrt(np.mean((a - b) ** 2)) / scale)
+    return _rms(a, b) / scale
 
 
 def fit_percent(y_true: Any, y_pred: Any) -> float:
