@@ -283,16 +283,26 @@ def test_a_continuous_time_model_identifies_a_first_order_plant():
     np.testing.assert_allclose(rest_points, 1.5 * np.tanh(0.6), atol=0.005)
 
 
-def test_a_continuous_time_model_has_no_discrete_linearisation_yet():
+def test_the_state_update_of_a_continuous_time_model_steps_as_its_free_run():
+    # The state holds the output and its speed, the model's own integral of f; one
+    # state_update is one Runge-Kutta period, as in predict. Whatever model 3 generations
+    # find, the two must step alike.
     rng = np.random.default_rng(0)
-    u = steps(rng, 200, width=20)
-    model = GPSystemIdentifier(target="derivative", speed=None, sampling_period=0.05,
-                               **(SMALL | {"generations": 3})).fit(u[:, None],
-                                                                   continuous_first_order(u))
-    with pytest.raises(NotImplementedError, match="target='derivative'"):
-        model.linearize(0.0)
-    with pytest.raises(NotImplementedError, match="target='derivative'"):
-        model.state_update(np.zeros(1), np.zeros(1))
+    u = steps(rng, 300)
+    settings = SMALL | {"generations": 3, "output_lags": 1, "input_lags": 1,
+                        "sampling_period": 0.02}
+    model = GPSystemIdentifier(target="derivative", speed="derived", **settings).fit(
+        u[:, None], mass_spring_damper(u))
+    start = model.linearize(0.2, y=0.05)
+    assert start.state_names == ["y", "y_speed", "y_lag1", "u0_lag1"]
+    command = np.r_[np.full(5, 0.2), np.linspace(0.2, 0.9, 60)]
+    free_run = model.predict(command[:, None],
+                             initial_output=np.full(model.max_lag_ + 1, start.output))
+    state, stepped = start.state, []
+    for value in command[model.max_lag_:-1]:
+        state = model.state_update(state, value)
+        stepped.append(state[0])
+    np.testing.assert_allclose(stepped, free_run[model.max_lag_ + 1:], rtol=1e-12, atol=1e-14)
 
 
 def mass_spring_damper(u, dt=0.02):
@@ -307,6 +317,10 @@ def mass_spring_damper(u, dt=0.02):
         y[k] = state[0]
         state = transition[:2, :2] @ state + transition[:2, 2] * u[k]
     return y
+
+
+# The eigenvalues of expm(0.02 * [[0, 1], [-25, -4]]): exp(0.02 (-2 +- sqrt(21) j)).
+EXPECTED_POLES = np.exp(0.02 * (-2.0 + np.array([-1.0, 1.0]) * np.sqrt(21.0) * 1j))
 
 
 def test_a_continuous_time_model_with_a_speed_recovers_a_mass_spring_damper():
@@ -324,9 +338,17 @@ def test_a_continuous_time_model_with_a_speed_recovers_a_mass_spring_damper():
         prediction = model.predict(u_val[:, None], initial_output=y_val[:1])
         errors[target].append(np.sqrt(np.mean((prediction - y_val) ** 2)) / y_val.std())
         if target == "derivative":
-            # At rest under u = 0.3: 25 y = 10 u.
+            # At rest under u = 0.3: 25 y = 10 u; the Runge-Kutta step's poles are those of
+            # exp(0.02 J), J = [[0, 1], [-25, -4]], to fourth order, and the static gain 0.4.
             np.testing.assert_allclose(model.equilibria(0.3), [0.12], atol=1e-4)
+            linear = model.linearize(0.3)
+            assert linear.is_equilibrium and linear.is_stable
+            np.testing.assert_allclose(np.sort_complex(linear.poles), EXPECTED_POLES,
+                                       atol=1e-6)
+            assert linear.static_gain[0] == pytest.approx(0.4, abs=1e-6)
     # Measured on seeds 0-2 (numpy 2.3.5, numba 0.68.1): derivative 3.7e-7 to 4.9e-7 of the
     # output's spread (the law, -25 y - 4 y' + 10 u, up to 1e-5 terms); increment 1.9-2.3 %.
+    # The poles were 3.2e-8 to 4.5e-8 from exp(0.02 J) (the Runge-Kutta step's own error is
+    # about (0.02 |lambda|)^5 / 120 = 8e-8), the static gain 4e-9 to 1e-8 from 0.4.
     assert max(errors["derivative"]) < 1e-4, errors
     assert max(errors["derivative"]) < min(errors["increment"]) / 100, errors

@@ -51,7 +51,8 @@ class LinearModelsMixin:
                           self._search(search))
 
     def linearize(self, u, y=None, output=0, search=None) -> Linearization:
-        """The discrete-time state space of output ``output``'s model at rest.
+        """The discrete-time state space of output ``output``'s model at rest (of its
+        Runge-Kutta step over one sampling period, for ``target="derivative"``).
 
         Parameters
         ----------

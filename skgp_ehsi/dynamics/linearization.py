@@ -11,6 +11,13 @@ constant) and assembles the discrete-time state space ``x+ = A x + B u``, ``y = 
 around it. :func:`equilibria` finds the outputs at which a constant input holds the system at
 rest (every lag equal, derivatives 0): the roots of ``f`` (or of ``f - y``) on a grid of
 outputs, refined by Brent's method.
+
+A continuous-time model (``target="derivative"``) gives the highest derivative of the output,
+and its discrete-time map is the Runge-Kutta step over one sampling period
+(:func:`~skgp_ehsi.gp.simulation.runge_kutta_step`). :func:`linearize` then differentiates
+that step exactly, stage by stage: at an equilibrium, where every stage sits at the rest
+point, ``A`` of the output and its derivatives is ``I + hJ + (hJ)^2/2 + (hJ)^3/6 +
+(hJ)^4/24`` of the continuous-time Jacobian ``J``, fourth-order close to ``exp(hJ)``.
 """
 
 from __future__ import annotations
@@ -22,7 +29,7 @@ import numpy as np
 
 from ..gp.evaluate import evaluate, evaluate_with_jacobian
 from ..gp.program import CONSTANT, Program
-from ..gp.simulation import SimulationLayout
+from ..gp.simulation import SimulationLayout, runge_kutta_step
 
 __all__ = ["Linearization", "equilibria", "linearize", "operating_point",
            "state_and_input_names", "state_update"]
@@ -246,15 +253,37 @@ def _gradient(program: Program, point: np.ndarray) -> np.ndarray:
     return gradient
 
 
-def _refuse_continuous(layout: SimulationLayout, what: str) -> None:
-    # The discrete-time map of a continuous-time model is its Runge-Kutta step, which these
-    # formulas (written for an increment or a next output) do not describe.
-    if layout.continuous:
-        raise NotImplementedError(
-            f"{what} describes discrete-time models (target 'increment' or 'output'); for a "
-            "continuous-time model (target='derivative') it is not available: simulate it "
-            "with predict, or find its equilibria, where the derivative is 0."
-        )
+def _runge_kutta_jacobian(program: Program, layout: SimulationLayout,
+                          point: np.ndarray) -> np.ndarray:
+    """``d(state one period on) / d(regressors)`` (1 + n_derivatives, n_features) of a
+    continuous-time model's Runge-Kutta step from the regressors ``point``.
+
+    The stages are those of :func:`~skgp_ehsi.gp.simulation.runge_kutta_step`; each stage's
+    slope ``(y', ..., y^(n), f)`` is differentiated at its own point and chained through the
+    stages before it, so the result is exact away from rest too."""
+    n_states, dt = 1 + layout.n_derivatives, layout.sampling_period
+    # d(y', ..., y^(n)) / d(regressors): each derivative state is the slope of the one before.
+    shift = np.eye(n_states, layout.n_features, k=1)[:-1]
+
+    def slope_and_jacobian(at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        with np.errstate(all="ignore"):
+            value = float(np.broadcast_to(evaluate(program, at[:, None]), (1,))[0])
+        return np.append(at[1:n_states], value), np.vstack([shift, _gradient(program, at)])
+
+    total = np.zeros((n_states, layout.n_features))
+    slope = jacobian = None
+    for fraction, weight in ((0.0, 1.0), (0.5, 2.0), (0.5, 2.0), (1.0, 1.0)):
+        at = point.copy()
+        if slope is not None:
+            at[:n_states] += fraction * dt * slope
+        next_slope, moved = slope_and_jacobian(at)
+        if jacobian is not None:
+            # The stage's point moves with the regressors and, through the previous slope,
+            # with everything that slope depends on.
+            moved = moved + fraction * dt * moved[:, :n_states] @ jacobian
+        slope, jacobian = next_slope, moved
+        total += weight * jacobian
+    return np.eye(n_states, layout.n_features) + (dt / 6.0) * total
 
 
 def linearize(
@@ -268,27 +297,31 @@ def linearize(
 
     ``regressor_names`` (as ``feature_names_``) name the states and inputs. Raises ValueError
     if the gradient is not finite there (a primitive without a derivative, or a non-finite
-    value).
+    value). For a continuous-time layout the state space is that of the Runge-Kutta step
+    over one sampling period (see the module's docstring).
     """
-    _refuse_continuous(layout, "linearize")
     inputs = np.asarray(inputs, dtype=float).reshape(layout.n_inputs)
     point = _regressors(layout, np.array([float(output)]), inputs)[:, 0]
-    gradient = _gradient(program, point)
-    if not np.all(np.isfinite(gradient)):
+    if layout.continuous:
+        step = _runge_kutta_jacobian(program, layout, point)
+    else:
+        step = _gradient(program, point)[None, :]
+    if not np.all(np.isfinite(step)):
         raise ValueError(f"The model's derivatives at output {output:g} and inputs "
                          f"{inputs.tolist()} are not finite, so it has no linearisation there.")
     state_rows, input_rows = _state_layout(layout)
     n, m = len(state_rows), layout.n_inputs
     A, B = np.zeros((n, n)), np.zeros((n, m))
-    # The output's step: y+ = y + f (increment) or f.
-    A[0] = gradient[state_rows]
-    B[0] = gradient[input_rows]
+    # The output's step: y+ = y + f (increment), f (next output), or for a continuous-time
+    # model the output and its derivative states after the Runge-Kutta step.
+    A[: step.shape[0]] = step[:, state_rows]
+    B[: step.shape[0]] = step[:, input_rows]
     if layout.increment:
         A[0, 0] += 1.0
     # The derivative filter: d_j+ = alpha d_j + (1 - alpha) (new_{j-1} - old_{j-1}) / dt,
     # where new/old of the first are the output's, of the next the previous derivative's.
     alpha, dt = layout.alpha, layout.sampling_period
-    for j in range(1, 1 + layout.n_derivatives):
+    for j in range(step.shape[0], 1 + layout.n_derivatives):
         A[j] = (1.0 - alpha) / dt * A[j - 1]
         A[j, j - 1] -= (1.0 - alpha) / dt
         A[j, j] += alpha
@@ -347,25 +380,36 @@ def state_update(program: Program, layout: SimulationLayout, state: np.ndarray,
     The nonlinear map that :func:`linearize` differentiates, for a loop closed around the
     model (a controller that reads ``x[0]``, the output, and sets the next input) or for
     python-control's ``NonlinearIOSystem``. ``state`` has one entry per state of
-    ``Linearization.state_names``; it is not modified.
+    ``Linearization.state_names``; it is not modified. A continuous-time model takes one
+    Runge-Kutta step of the output and its derivatives, with the inputs and lags held.
     """
-    _refuse_continuous(layout, "state_update")
     state_rows, input_rows = _state_layout(layout)
     state = np.asarray(state, dtype=float)
     row = np.zeros((layout.n_features, 1))
     row[state_rows, 0] = state
     row[input_rows, 0] = np.asarray(inputs, dtype=float).reshape(layout.n_inputs)
-    with np.errstate(all="ignore"):
-        value = float(np.broadcast_to(evaluate(program, row), (1,))[0])
     following = state.copy()
     y = state[0]
-    following[0] = y + value if layout.increment else value
-    old, new = y, following[0]
-    for j in range(1, 1 + layout.n_derivatives):
-        updated = layout.alpha * state[j] + (1.0 - layout.alpha) * (
-            (new - old) / layout.sampling_period)
-        old, new = state[j], updated
-        following[j] = updated
+    n_derivatives = layout.n_derivatives
+
+    def model(rows: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(evaluate(program, rows), (rows.shape[1],))
+
+    with np.errstate(all="ignore"):
+        if layout.continuous:
+            output, derivatives = runge_kutta_step(model, row.copy(), None, state[:1],
+                                                   state[1:1 + n_derivatives, None],
+                                                   layout.sampling_period)
+            following[0], following[1:1 + n_derivatives] = output[0], derivatives[:, 0]
+        else:
+            value = float(model(row)[0])
+            following[0] = y + value if layout.increment else value
+            old, new = y, following[0]
+            for j in range(1, 1 + n_derivatives):
+                updated = layout.alpha * state[j] + (1.0 - layout.alpha) * (
+                    (new - old) / layout.sampling_period)
+                old, new = state[j], updated
+                following[j] = updated
     first = 1 + layout.n_derivatives
     if layout.output_lags:
         following[first + 1:first + layout.output_lags] = state[first:first

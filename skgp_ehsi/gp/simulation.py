@@ -43,6 +43,7 @@ __all__ = [
     "make_simulation_data",
     "one_step_data",
     "output_band",
+    "runge_kutta_step",
     "simulate",
     "step_segments",
 ]
@@ -373,7 +374,7 @@ def step_segments(
             rows[input_slots] = data.exogenous[j]
             rows[lag_slot : lag_slot + P] = lags
             if layout.continuous:
-                following, updates = _runge_kutta_step(model, rows, running, y, derivatives, dt)
+                following, updates = runge_kutta_step(model, rows, running, y, derivatives, dt)
             else:
                 following = _value(model, rows, running)
                 if layout.increment:
@@ -423,10 +424,20 @@ def _value(model: Callable[[np.ndarray], np.ndarray], rows: np.ndarray,
     return value
 
 
-def _runge_kutta_step(model, rows, running, y, derivatives, dt):
+def runge_kutta_step(
+    model: Callable[[np.ndarray], np.ndarray],
+    rows: np.ndarray,
+    running: np.ndarray | None,
+    y: np.ndarray,
+    derivatives: np.ndarray,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray]:
     """The output and its derivative states one period on, by the classical Runge-Kutta
     method: the state is ``(y, y', ..., y^(n))`` and the model gives ``y^(n+1)``; the inputs
-    and lags in ``rows`` are held over the period. Writes the stages' states into ``rows``."""
+    and lags in ``rows`` (n_features, S) are held over the period. ``y`` is (S,),
+    ``derivatives`` (n, S); ``running`` lists the columns the model is evaluated on (None:
+    all; the others give NaN). Returns ``(y, derivatives)`` one period on. Writes the
+    stages' states into ``rows``."""
     n_derivatives = derivatives.shape[0]
     state = np.concatenate([y[None, :], derivatives])
 

@@ -8,7 +8,7 @@ import pytest
 from scipy import signal
 
 from skgp_ehsi import GPSystemIdentifier
-from skgp_ehsi.dynamics.linearization import equilibria, linearize
+from skgp_ehsi.dynamics.linearization import equilibria, linearize, state_update
 from skgp_ehsi.gp.parse import parse
 from skgp_ehsi.gp.primitives import FunctionSet
 from skgp_ehsi.gp.simulation import SimulationLayout
@@ -115,3 +115,52 @@ def test_equilibria_of_a_bistable_model_are_all_found_and_the_choice_is_asked_fo
     np.testing.assert_allclose(found, [-1.0, 0.0, 1.0], atol=1e-12)
     poles = [linearize(program, layout, [0.0], y, ["y", "u"]).poles[0] for y in found]
     np.testing.assert_allclose(poles, [0.8, 1.1, 0.8], rtol=1e-12)
+
+
+def _continuous(n_derivatives=1, output_lags=0, input_lags=0, dt=0.02):
+    return SimulationLayout(n_inputs=1, n_derivatives=n_derivatives, output_lags=output_lags,
+                            input_lags=input_lags, sampling_period=dt, increment=False,
+                            continuous=True)
+
+
+def test_a_linear_continuous_time_model_gives_the_runge_kutta_polynomials():
+    # y'' = -25 y - 4 y' + 10 u: the fourth-order step of x' = J x + G u is
+    # A = I + M + M^2/2 + M^3/6 + M^4/24 and B = dt (I + M/2 + M^2/6 + M^3/24) G, M = dt J.
+    dt = 0.02
+    program = parse("-25 * x0 + -4 * x1 + 10 * x2", ["x0", "x1", "x2"], FS)
+    linear = linearize(program, _continuous(dt=dt), [0.5], 0.2, ["y", "y_speed", "u0"])
+    M = dt * np.array([[0.0, 1.0], [-25.0, -4.0]])
+    powers = [np.linalg.matrix_power(M, k) for k in range(5)]
+    np.testing.assert_allclose(linear.A, powers[0] + powers[1] + powers[2] / 2
+                               + powers[3] / 6 + powers[4] / 24, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        linear.B, dt * (powers[0] + powers[1] / 2 + powers[2] / 6 + powers[3] / 24)
+        @ np.array([[0.0], [10.0]]), rtol=0, atol=1e-17)
+    assert linear.is_equilibrium and linear.state_names == ["y", "y_speed"]
+    # The polynomials commute with J, so the static gain is the ODE's own, 10 / 25.
+    assert linear.static_gain[0] == pytest.approx(0.4, rel=1e-12)
+
+
+@pytest.mark.parametrize("output", [0.4, 1.3])
+def test_the_continuous_time_state_space_is_the_derivative_of_its_state_update(output):
+    # A nonlinear model with lags, at rest at an output that is not an equilibrium either:
+    # the Runge-Kutta step's Jacobian, chained stage by stage, against central differences of
+    # the step itself.
+    names = ["y", "y_speed", "u0", "y_lag1", "u0_lag1"]
+    program = parse("-3 * tanh(x0) + -0.5 * x1 * x1 * x0 + 2 * x2 + 0.3 * x3 * x4 - x1",
+                    ["x0", "x1", "x2", "x3", "x4"], FS)
+    layout = _continuous(output_lags=1, input_lags=1, dt=0.05)
+    linear = linearize(program, layout, [0.7], output, names)
+    assert linear.state_names == ["y", "y_speed", "y_lag1", "u0_lag1"]
+    assert not linear.is_equilibrium
+    eps = 1e-6
+
+    def moved(state_shift, input_shift):
+        return state_update(program, layout, linear.state + state_shift, [0.7 + input_shift])
+
+    columns = [(moved(eps * e, 0.0) - moved(-eps * e, 0.0)) / (2 * eps)
+               for e in np.eye(linear.state.size)]
+    # Measured: 4e-11 to 1.4e-10, the differences' own rounding.
+    np.testing.assert_allclose(np.column_stack(columns), linear.A, rtol=0, atol=1e-8)
+    np.testing.assert_allclose((moved(0.0, eps) - moved(0.0, -eps)) / (2 * eps),
+                               linear.B[:, 0], rtol=0, atol=1e-8)
