@@ -26,11 +26,11 @@ end apart between them: the least-squares path amplifies the last bits.
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import least_squares
 from threadpoolctl import threadpool_limits  # a dependency of scikit-learn
 
 from ..dynamics.derivative import speed_step
 from ..gp import compiled
+from ..gp.lsq import trust_region
 from ..gp.program import CONSTANT, Program
 from ..gp.simulation import (
     SimulationData,
@@ -176,13 +176,13 @@ def refine_program(program: Program, problem: RefinementProblem, max_nfev: int =
 
     def evaluate(theta):
         # The perturbed trajectories are simulated in the same call as the nominal one, so
-        # each residual evaluation also stores its Jacobian, which least_squares asks for at
-        # the same point right after.
+        # each residual evaluation also stores its Jacobian (one row per constant), which
+        # the solver asks for at the same point right after.
         key = theta.tobytes()
         if key not in cache:
             cache.clear()
             batch = problem.residuals(program, np.vstack([theta, theta + np.diag(steps)]))
-            cache[key] = batch[0], ((batch[1:] - batch[0]) / steps[:, None]).T
+            cache[key] = batch[0], (batch[1:] - batch[0]) / steps[:, None]
         return cache[key]
 
     initial = evaluate(start)[0]
@@ -190,8 +190,8 @@ def refine_program(program: Program, problem: RefinementProblem, max_nfev: int =
     # Jacobian gain nothing from threads, whose spinning made a serial main job 4x slower on
     # a loaded machine.
     with threadpool_limits(limits=1, user_api="blas"):
-        fit = least_squares(lambda t: evaluate(t)[0], start, jac=lambda t: evaluate(t)[1],
-                            method="trf", x_scale="jac", max_nfev=max_nfev)
-    if not np.all(np.isfinite(fit.x)) or fit.cost >= 0.5 * float(initial @ initial):
+        theta, cost = trust_region(lambda t: evaluate(t)[0], lambda t: evaluate(t)[1], start,
+                                   max_nfev)
+    if not np.all(np.isfinite(theta)) or cost >= float(initial @ initial):
         return program
-    return program.with_constants(fit.x)
+    return program.with_constants(theta)

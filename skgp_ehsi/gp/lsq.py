@@ -1,14 +1,28 @@
-"""The engine's one damped least-squares solver: Levenberg-Marquardt with Marquardt's scaling.
+"""The package's least-squares solvers: Levenberg-Marquardt with fixed damping factors, and a
+trust-region Gauss-Newton method with an exact subproblem.
 
-Every local search of the engine uses it (the main job's output-error refit,
-:mod:`skgp_ehsi.experiment`, still uses scipy's trust-region solver): the one-step constant fit
-(:mod:`~skgp_ehsi.gp.constants`, with the analytic Jacobian of the tree; a compiled twin runs
-it step for step in :mod:`~skgp_ehsi.gp._tape_kernels`), the refinement of the scaling terms
-by the simulation error (:func:`~skgp_ehsi.gp.simulation_scoring.refine_scaling`) and of every
-constant by the free-run error (:func:`~skgp_ehsi.gp.output_error.refine_by_simulation`).
+:func:`levenberg_marquardt` serves every local search inside evolution, thousands of times a
+fit: the one-step constant fit (:mod:`~skgp_ehsi.gp.constants`, with the analytic Jacobian of
+the tree; a compiled twin runs it step for step in :mod:`~skgp_ehsi.gp._tape_kernels`), the
+refinement of the scaling terms by the simulation error
+(:func:`~skgp_ehsi.gp.simulation_scoring.refine_scaling`) and of every constant by the free-run
+error (:func:`~skgp_ehsi.gp.output_error.refine_by_simulation`). Its damping moves by fixed
+factors, cheap and good enough where the budget is a few steps.
+
+:func:`trust_region` serves the main job's output-error refit of its few candidates
+(:mod:`skgp_ehsi.experiment`), whose models are stiff (``tanh(767 x2)``) and partly redundant
+(singular values of 1e-7 beside 1): it controls a trust-region radius by how well the
+quadratic model predicted each step, and solves each step's subproblem exactly from a
+singular value decomposition. It is the method of scipy's ``least_squares(method="trf",
+x_scale="jac")`` without bounds (Moré, "The Levenberg-Marquardt algorithm: implementation and
+theory", 1978; Moré & Sorensen, "Computing a trust region step", 1983), step for step, so the
+refit keeps its measured behaviour; the fixed damping factors stalled on those models (2 of 8
+refits 1.2-1.3x worse), and a gain-ratio damping (Nielsen 1999) missed a preregistered
+criterion of the main job.
+
 Simulations have no analytic derivative: :class:`ForwardDifferences` makes the residual and
-Jacobian pair from a residual function that may fail (a diverged run, None), which the solver
-sees as an infinite cost, so that no step into divergence is ever accepted.
+Jacobian pair from a residual function that may fail (a diverged run, None), which the
+solvers see as an infinite cost, so that no step into divergence is ever accepted.
 """
 
 from __future__ import annotations
@@ -16,8 +30,9 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from scipy.linalg import svd
 
-__all__ = ["INITIAL_DAMPING", "ForwardDifferences", "levenberg_marquardt"]
+__all__ = ["INITIAL_DAMPING", "ForwardDifferences", "levenberg_marquardt", "trust_region"]
 
 #: Damping of the first step, relative to Marquardt's diagonal scaling.
 INITIAL_DAMPING = 1e-3
@@ -92,6 +107,163 @@ def levenberg_marquardt(
             if damping > 1e12:
                 break
     return theta
+
+
+#: Relative tolerances of :func:`trust_region` on the cost, the step and the gradient.
+TRUST_REGION_TOLERANCE = 1e-8
+_EPSILON = np.finfo(float).eps
+
+
+def trust_region(
+    residual: Callable[[np.ndarray], np.ndarray],
+    jacobian: Callable[[np.ndarray], np.ndarray],
+    start: np.ndarray,
+    max_nfev: int,
+    *,
+    tolerance: float = TRUST_REGION_TOLERANCE,
+) -> tuple[np.ndarray, float]:
+    """Minimise ``|r(theta)|^2`` from ``start`` within ``max_nfev`` residual evaluations, by
+    trust-region Gauss-Newton steps in coordinates scaled by the Jacobian's column norms.
+
+    ``residual`` and ``jacobian`` are as for :func:`levenberg_marquardt` (the Jacobian one
+    row per parameter, asked for at ``start`` and at accepted steps only, right after the
+    residual of the same ``theta``). Each iteration solves ``min |J h + r|`` over steps
+    within the radius exactly: the Gauss-Newton step when it fits and ``J`` has full rank,
+    otherwise the boundary step whose multiplier a safeguarded Newton iteration finds
+    (:func:`_constrained_step`). The radius shrinks to a quarter of the step when the cost
+    fell by less than a quarter of what the quadratic model predicted, and doubles after a
+    good step that reached it. A non-finite trial shrinks the radius and is not accepted. The
+    search stops when the gradient, the cost's decrease or the step falls below
+    ``tolerance`` (relative, as scipy's ``gtol``, ``ftol`` and ``xtol``).
+
+    Returns ``(theta, cost)``: the last accepted point and its ``|r|^2`` (``start`` and its
+    cost when nothing improved, or when the start is not finite).
+    """
+    theta = np.asarray(start, dtype=float).copy()
+    r = residual(theta)
+    half_cost = 0.5 * np.dot(r, r)
+    if not np.isfinite(half_cost):
+        return theta, 2.0 * half_cost
+    J = jacobian(theta).T  # (residuals, parameters), as the subproblem reads it
+    gradient = J.T.dot(r)
+    column_norms = np.sum(J**2, axis=0) ** 0.5
+    column_norms[column_norms == 0] = 1
+    radius = np.linalg.norm(theta * column_norms)
+    radius = 1.0 if radius == 0 else radius
+    multiplier, nfev = 0.0, 1
+    while np.linalg.norm(gradient, ord=np.inf) >= tolerance and nfev < max_nfev:
+        scale = 1 / column_norms
+        scaled_jacobian = J * scale
+        scaled_gradient = scale * gradient
+        U, singular, Vt = svd(scaled_jacobian, full_matrices=False)
+        projected = U.T.dot(r)
+        reduction, stop = -1.0, False
+        while reduction <= 0 and nfev < max_nfev:
+            scaled_step, multiplier = _constrained_step(
+                J.shape, projected, singular, Vt.T, radius, multiplier)
+            product = scaled_jacobian.dot(scaled_step)
+            predicted = -(0.5 * np.dot(product, product) + np.dot(scaled_step, scaled_gradient))
+            step = scale * scaled_step
+            trial = theta + step
+            trial_r = residual(trial)
+            nfev += 1
+            step_length = np.linalg.norm(scaled_step)
+            if not np.all(np.isfinite(trial_r)):
+                radius = 0.25 * step_length
+                continue
+            trial_half_cost = 0.5 * np.dot(trial_r, trial_r)
+            reduction = half_cost - trial_half_cost
+            new_radius, quality = _updated_radius(radius, reduction, predicted, step_length)
+            stop = _converged(reduction, half_cost, np.linalg.norm(step),
+                              np.linalg.norm(theta), quality, tolerance)
+            if stop:
+                break
+            multiplier *= radius / new_radius
+            radius = new_radius
+        if reduction > 0:
+            theta, r, half_cost = trial, trial_r, trial_half_cost
+            J = jacobian(theta).T
+            gradient = J.T.dot(r)
+            # The scale never shrinks, so a column that once mattered keeps its weight.
+            column_norms = np.maximum(np.sum(J**2, axis=0) ** 0.5, column_norms)
+        if stop:
+            break
+    return theta, 2.0 * half_cost
+
+
+def _constrained_step(shape, projected, singular, V, radius, multiplier):
+    """``(h, multiplier)``: the minimiser of ``|J h + r|`` with ``|h| <= radius`` from the
+    singular value decomposition ``J = U diag(singular) V'`` and ``projected = U' r``.
+
+    The Gauss-Newton step when ``J`` has full rank and the step fits; otherwise the step of
+    ``(J'J + multiplier I) h = -J'r`` whose length is the radius (to 1 %), the multiplier
+    found by Newton's method on ``|h(multiplier)| - radius`` within bounds that keep it safe,
+    from the previous multiplier; the step is then scaled onto the boundary."""
+    n_residuals, n_parameters = shape
+    weighted = singular * projected
+    full_rank = (n_residuals >= n_parameters
+                 and singular[-1] > _EPSILON * n_residuals * singular[0])
+    if full_rank:
+        step = -V.dot(projected / singular)
+        if np.linalg.norm(step) <= radius:
+            return step, 0.0
+
+    def excess(value):
+        """``|h(value)| - radius`` and its derivative in ``value``."""
+        denominator = singular**2 + value
+        length = np.linalg.norm(weighted / denominator)
+        return length - radius, -np.sum(weighted**2 / denominator**3) / length
+
+    upper = np.linalg.norm(weighted) / radius
+    if full_rank:
+        gap, slope = excess(0.0)
+        lower = -gap / slope
+    else:
+        lower = 0.0
+
+    def fallback():
+        return max(0.001 * upper, (lower * upper) ** 0.5)
+
+    if not full_rank and multiplier == 0:
+        multiplier = fallback()
+    for _ in range(10):
+        if multiplier < lower or multiplier > upper:
+            multiplier = fallback()
+        gap, slope = excess(multiplier)
+        if gap < 0:
+            upper = multiplier
+        newton = gap / slope
+        lower = max(lower, multiplier - newton)
+        multiplier -= (gap + radius) * newton / radius
+        if np.abs(gap) < 0.01 * radius:
+            break
+    step = -V.dot(weighted / (singular**2 + multiplier))
+    step *= radius / np.linalg.norm(step)
+    return step, multiplier
+
+
+def _updated_radius(radius, reduction, predicted, step_length):
+    """``(radius, quality)`` after a step: quality is the actual over the predicted
+    reduction; a quarter of the step below 0.25, twice the radius above 0.75 when the step
+    reached the boundary."""
+    if predicted > 0:
+        quality = reduction / predicted
+    elif predicted == reduction == 0:
+        quality = 1
+    else:
+        quality = 0
+    if quality < 0.25:
+        radius = 0.25 * step_length
+    elif quality > 0.75 and step_length > 0.95 * radius:
+        radius *= 2.0
+    return radius, quality
+
+
+def _converged(reduction, half_cost, step_norm, theta_norm, quality, tolerance):
+    """The cost fell by less than ``tolerance`` of itself on a good step, or the step is
+    below ``tolerance`` of ``theta``."""
+    cost_settled = reduction < tolerance * half_cost and quality > 0.25
+    return bool(cost_settled or step_norm < tolerance * (tolerance + theta_norm))
 
 
 class ForwardDifferences:

@@ -1,8 +1,11 @@
-"""The engine's one least-squares solver and its forward-difference Jacobians."""
+"""The package's least-squares solvers (Levenberg-Marquardt and the trust region) and the
+forward-difference Jacobians."""
 
 import numpy as np
+import pytest
+from scipy.optimize import least_squares
 
-from skgp_ehsi.gp.lsq import ForwardDifferences, levenberg_marquardt
+from skgp_ehsi.gp.lsq import ForwardDifferences, levenberg_marquardt, trust_region
 
 X = np.linspace(-1, 1, 30)
 Y = np.exp(0.7 * X)
@@ -62,3 +65,80 @@ def test_a_diverged_start_comes_back_unchanged():
     theta = levenberg_marquardt(differences.residual, differences.jacobian, np.array([3.0]),
                                 10, relative_tolerance=0.0)
     assert theta[0] == 3.0 and differences.best_cost == np.inf
+
+
+# -- the trust region --------------------------------------------------------------------------
+
+def _rosenbrock(theta):
+    return np.array([10.0 * (theta[1] - theta[0] ** 2), 1.0 - theta[0]])
+
+
+def _rosenbrock_jacobian(theta):
+    return np.array([[-20.0 * theta[0], -1.0], [10.0, 0.0]])  # one row per parameter
+
+
+def _stiff(theta):
+    # A steep tanh beside a redundant pair of gains (a + b): a rank-deficient Jacobian.
+    return theta[0] * np.tanh(theta[1] * X) + (theta[2] + theta[3]) * X - (
+        0.3 * np.tanh(40.0 * X) + 0.5 * X)
+
+
+def _stiff_jacobian(theta):
+    slope = 1.0 - np.tanh(theta[1] * X) ** 2
+    return np.vstack([np.tanh(theta[1] * X), theta[0] * X * slope, X, X])
+
+
+def test_the_trust_region_solves_rosenbrock_and_counts_its_evaluations():
+    calls = {"residual": 0, "jacobian": 0}
+
+    def residual(theta):
+        calls["residual"] += 1
+        return _rosenbrock(theta)
+
+    def jacobian(theta):
+        calls["jacobian"] += 1
+        return _rosenbrock_jacobian(theta)
+
+    theta, cost = trust_region(residual, jacobian, np.array([-1.2, 1.0]), 200)
+    np.testing.assert_allclose(theta, [1.0, 1.0], atol=1e-8)
+    assert cost == pytest.approx(float(np.sum(_rosenbrock(theta) ** 2)), rel=0, abs=0)
+    assert calls["residual"] <= 200 and calls["jacobian"] <= calls["residual"]
+    few, _ = trust_region(_rosenbrock, _rosenbrock_jacobian, np.array([-1.2, 1.0]), 3)
+    assert np.all(np.isfinite(few)) and not np.allclose(few, [1.0, 1.0])
+
+
+@pytest.mark.parametrize("problem, jacobian, start", [
+    (_rosenbrock, _rosenbrock_jacobian, [-1.2, 1.0]),
+    (_stiff, _stiff_jacobian, [1.0, 5.0, 0.2, 0.1]),
+    # Fewer residuals than parameters: never full rank, always a boundary step.
+    (lambda t: _stiff(t)[:3], lambda t: _stiff_jacobian(t)[:, :3], [1.0, 5.0, 0.2, 0.1]),
+])
+@pytest.mark.parametrize("max_nfev", [5, 30])
+def test_the_trust_region_steps_as_scipys_trf_without_bounds(problem, jacobian, start,
+                                                             max_nfev):
+    # The same method (exact subproblem, Jacobian scaling, radius rules and tolerances): the
+    # main job's refit moved from scipy to it with bit-identical results on the main job at a
+    # short setting (seeds 0-2, scipy 1.17.1). Asserted to 1e-10, not to the bit, so that a
+    # scipy release may change its rounding.
+    start = np.array(start)
+    ours, cost = trust_region(problem, jacobian, start, max_nfev)
+    theirs = least_squares(problem, start, jac=lambda t: jacobian(t).T, method="trf",
+                           x_scale="jac", max_nfev=max_nfev)
+    np.testing.assert_allclose(ours, theirs.x, rtol=1e-10, atol=1e-12)
+    assert cost == pytest.approx(2.0 * theirs.cost, rel=1e-10, abs=1e-14)
+
+
+def test_the_trust_region_never_accepts_a_non_finite_trial():
+    # Residuals are infinite beyond theta = 1, and the optimum (2) lies there.
+    def residual(theta):
+        return np.full(3, np.inf) if theta[0] > 1.0 else theta * np.ones(3) - 2.0
+
+    theta, cost = trust_region(residual, lambda t: np.ones((1, 3)), np.array([0.0]), 40)
+    assert theta[0] <= 1.0 and np.isfinite(cost)
+    assert cost < 3 * 4.0  # it moved towards the edge
+
+
+def test_the_trust_region_returns_a_non_finite_start_unchanged():
+    theta, cost = trust_region(lambda t: np.array([np.nan, 1.0]), lambda t: np.ones((1, 2)),
+                               np.array([0.5]), 10)
+    assert theta[0] == 0.5 and not np.isfinite(cost)
