@@ -29,7 +29,7 @@ import numpy as np
 
 from ..gp.evaluate import evaluate, evaluate_with_jacobian
 from ..gp.program import CONSTANT, Program
-from ..gp.simulation import SimulationLayout, runge_kutta_step
+from ..gp.simulation import SimulationLayout, filtered_derivatives, runge_kutta_step
 
 __all__ = ["Linearization", "equilibria", "linearize", "operating_point",
            "state_and_input_names", "state_update"]
@@ -404,12 +404,8 @@ def state_update(program: Program, layout: SimulationLayout, state: np.ndarray,
         else:
             value = float(model(row)[0])
             following[0] = y + value if layout.increment else value
-            old, new = y, following[0]
-            for j in range(1, 1 + n_derivatives):
-                updated = layout.alpha * state[j] + (1.0 - layout.alpha) * (
-                    (new - old) / layout.sampling_period)
-                old, new = state[j], updated
-                following[j] = updated
+            following[1:1 + n_derivatives] = filtered_derivatives(
+                layout, state[1:1 + n_derivatives, None], state[:1], following[:1])[:, 0]
     first = 1 + layout.n_derivatives
     if layout.output_lags:
         following[first + 1:first + layout.output_lags] = state[first:first

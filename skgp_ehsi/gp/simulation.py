@@ -40,6 +40,7 @@ __all__ = [
     "SimulationLayout",
     "Trajectory",
     "constants_as_features",
+    "filtered_derivatives",
     "make_simulation_data",
     "one_step_data",
     "output_band",
@@ -355,7 +356,6 @@ def step_segments(
     """
     layout = data.layout
     n_derivatives, P, S = layout.n_derivatives, layout.output_lags, data.n_segments
-    step_filter = layout.derivative_step
     n_parameters = 0 if parameters is None else parameters.shape[0]
     rows = np.empty((layout.n_features + n_parameters, S))
     if n_parameters:
@@ -366,7 +366,7 @@ def step_segments(
     diverged_at = np.full(S, -1)
     alive = np.ones(S, dtype=bool)
     running = None  # every segment; the indices of those still running after a divergence
-    dt, alpha = layout.sampling_period, layout.alpha
+    dt = layout.sampling_period
     with np.errstate(all="ignore"):
         for j in range(data.horizon):
             rows[0] = y
@@ -385,12 +385,7 @@ def step_segments(
                 held = np.fmin(np.fmax(following, data.lower), data.upper)
                 following = np.where(active, held, following)
             if not layout.continuous:
-                # Speed from the output, acceleration from the speed: the training filter.
-                updates = np.empty((n_derivatives, S))
-                source_old, source_new = y, following
-                for d in range(n_derivatives):
-                    updates[d] = step_filter(derivatives[d], source_old, source_new, dt, alpha)
-                    source_old, source_new = derivatives[d], updates[d]
+                updates = filtered_derivatives(layout, derivatives, y, following)
             # "not inside" rather than "outside", so NaN counts as diverged too.
             bad = active & ~((following >= data.lower) & (following <= data.upper))
             if n_derivatives:
@@ -412,6 +407,20 @@ def step_segments(
             if running is not None and running.size == 0:
                 break
     return outputs, diverged_at
+
+
+def filtered_derivatives(layout: SimulationLayout, derivatives: np.ndarray, output: np.ndarray,
+                         following: np.ndarray) -> np.ndarray:
+    """A discrete-time model's derivative states (n_derivatives, S) after a step of the output
+    from ``output`` to ``following`` (S,): the speed filtered from the output, the
+    acceleration from the speed, by ``layout.derivative_step`` (the training filter)."""
+    updates = np.empty((layout.n_derivatives, following.shape[0]))
+    source_old, source_new = output, following
+    for d in range(layout.n_derivatives):
+        updates[d] = layout.derivative_step(derivatives[d], source_old, source_new,
+                                            layout.sampling_period, layout.alpha)
+        source_old, source_new = derivatives[d], updates[d]
+    return updates
 
 
 def _value(model: Callable[[np.ndarray], np.ndarray], rows: np.ndarray,
