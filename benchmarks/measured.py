@@ -205,7 +205,7 @@ def _orders(name, parts):
     """The ARX orders of ``name`` and the divergence bound of its free runs."""
     u, y = parts["u_est"], parts["y_est"]
     bound = 1e6 * max(1.0, np.max(np.abs(y)))
-    return (*(ARX_ORDERS[name] or _arx_orders(u, y, bound)), bound)
+    return (*(ARX_ORDERS.get(name) or _arx_orders(u, y, bound)), bound)
 
 
 def arx(name, parts):

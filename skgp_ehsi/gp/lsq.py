@@ -127,14 +127,16 @@ def trust_region(
 
     ``residual`` and ``jacobian`` are as for :func:`levenberg_marquardt` (the Jacobian one
     row per parameter, asked for at ``start`` and at accepted steps only, right after the
-    residual of the same ``theta``). Each iteration solves ``min |J h + r|`` over steps
-    within the radius exactly: the Gauss-Newton step when it fits and ``J`` has full rank,
-    otherwise the boundary step whose multiplier a safeguarded Newton iteration finds
-    (:func:`_constrained_step`). The radius shrinks to a quarter of the step when the cost
-    fell by less than a quarter of what the quadratic model predicted, and doubles after a
-    good step that reached it. A non-finite trial shrinks the radius and is not accepted. The
-    search stops when the gradient, the cost's decrease or the step falls below
-    ``tolerance`` (relative, as scipy's ``gtol``, ``ftol`` and ``xtol``).
+    residual of the same ``theta``; None ends the search there). Each iteration solves
+    ``min |J h + r|`` over steps within the radius exactly: the Gauss-Newton step when it
+    fits and ``J`` has full rank, otherwise the boundary step whose multiplier a safeguarded
+    Newton iteration finds (:func:`_constrained_step`). The radius shrinks to a quarter of
+    the step when the cost fell by less than a quarter of what the quadratic model
+    predicted, and doubles after a good step that reached it. A non-finite trial shrinks the
+    radius and is not accepted. The search stops when the largest gradient entry falls
+    below ``tolerance`` (absolute, as scipy's ``gtol``; a non-finite gradient stops it too,
+    where scipy raises), or when the cost's decrease or the step falls below ``tolerance``
+    relative to the cost or to ``theta`` (as ``ftol`` and ``xtol``).
 
     Returns ``(theta, cost)``: the last accepted point and its ``|r|^2`` (``start`` and its
     cost when nothing improved, or when the start is not finite).
@@ -144,7 +146,10 @@ def trust_region(
     half_cost = 0.5 * np.dot(r, r)
     if not np.isfinite(half_cost):
         return theta, 2.0 * half_cost
-    J = jacobian(theta).T  # (residuals, parameters), as the subproblem reads it
+    J = jacobian(theta)
+    if J is None:
+        return theta, 2.0 * half_cost
+    J = J.T  # (residuals, parameters), as the subproblem reads it
     gradient = J.T.dot(r)
     column_norms = np.sum(J**2, axis=0) ** 0.5
     column_norms[column_norms == 0] = 1
@@ -182,7 +187,10 @@ def trust_region(
             radius = new_radius
         if reduction > 0:
             theta, r, half_cost = trial, trial_r, trial_half_cost
-            J = jacobian(theta).T
+            J = jacobian(theta)
+            if J is None:
+                break
+            J = J.T
             gradient = J.T.dot(r)
             # The scale never shrinks, so a column that once mattered keeps its weight.
             column_norms = np.maximum(np.sum(J**2, axis=0) ** 0.5, column_norms)

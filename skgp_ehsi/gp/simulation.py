@@ -414,7 +414,7 @@ def filtered_derivatives(layout: SimulationLayout, derivatives: np.ndarray, outp
     """A discrete-time model's derivative states (n_derivatives, S) after a step of the output
     from ``output`` to ``following`` (S,): the speed filtered from the output, the
     acceleration from the speed, by ``layout.derivative_step`` (the training filter)."""
-    updates = np.empty((layout.n_derivatives, following.shape[0]))
+    updates = np.empty(derivatives.shape)  # (n_derivatives, S), whatever shape f returned
     source_old, source_new = output, following
     for d in range(layout.n_derivatives):
         updates[d] = layout.derivative_step(derivatives[d], source_old, source_new,

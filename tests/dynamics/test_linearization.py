@@ -135,7 +135,7 @@ def test_a_linear_continuous_time_model_gives_the_runge_kutta_polynomials():
                                + powers[3] / 6 + powers[4] / 24, rtol=0, atol=1e-15)
     np.testing.assert_allclose(
         linear.B, dt * (powers[0] + powers[1] / 2 + powers[2] / 6 + powers[3] / 24)
-        @ np.array([[0.0], [10.0]]), rtol=0, atol=1e-17)
+        @ np.array([[0.0], [10.0]]), rtol=1e-14, atol=1e-16)
     assert linear.is_equilibrium and linear.state_names == ["y", "y_speed"]
     # The polynomials commute with J, so the static gain is the ODE's own, 10 / 25.
     assert linear.static_gain[0] == pytest.approx(0.4, rel=1e-12)

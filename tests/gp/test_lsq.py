@@ -107,25 +107,63 @@ def test_the_trust_region_solves_rosenbrock_and_counts_its_evaluations():
     assert np.all(np.isfinite(few)) and not np.allclose(few, [1.0, 1.0])
 
 
+def _exponential(theta):
+    return theta[0] * np.exp(theta[1] * X) - 2.0 * np.exp(0.7 * X)
+
+
+def _exponential_jacobian(theta):
+    return np.vstack([np.exp(theta[1] * X), theta[0] * X * np.exp(theta[1] * X)])
+
+
 @pytest.mark.parametrize("problem, jacobian, start", [
     (_rosenbrock, _rosenbrock_jacobian, [-1.2, 1.0]),
-    (_stiff, _stiff_jacobian, [1.0, 5.0, 0.2, 0.1]),
-    # Fewer residuals than parameters: never full rank, always a boundary step.
-    (lambda t: _stiff(t)[:3], lambda t: _stiff_jacobian(t)[:, :3], [1.0, 5.0, 0.2, 0.1]),
+    (_exponential, _exponential_jacobian, [0.5, 3.0]),
 ])
 @pytest.mark.parametrize("max_nfev", [5, 30])
 def test_the_trust_region_steps_as_scipys_trf_without_bounds(problem, jacobian, start,
                                                              max_nfev):
     # The same method (exact subproblem, Jacobian scaling, radius rules and tolerances): the
-    # main job's refit moved from scipy to it with bit-identical results on the main job at a
-    # short setting (seeds 0-2, scipy 1.17.1). Asserted to 1e-10, not to the bit, so that a
-    # scipy release may change its rounding.
+    # main job's refit moved from scipy to it with bit-identical results (the short main job,
+    # seeds 0-2, and python -m benchmarks.headline, seeds 0-4; scipy 1.17.1). On these
+    # well-conditioned problems the same steps give the same point to rounding, on any
+    # scipy that runs this method; rank-deficient ones (the next test) hinge on last bits.
     start = np.array(start)
-    ours, cost = trust_region(problem, jacobian, start, max_nfev)
+    calls = []
+
+    def counted(theta):
+        calls.append(theta)
+        return problem(theta)
+
+    ours, cost = trust_region(counted, jacobian, start, max_nfev)
     theirs = least_squares(problem, start, jac=lambda t: jacobian(t).T, method="trf",
                            x_scale="jac", max_nfev=max_nfev)
     np.testing.assert_allclose(ours, theirs.x, rtol=1e-10, atol=1e-12)
     assert cost == pytest.approx(2.0 * theirs.cost, rel=1e-10, abs=1e-14)
+    assert len(calls) == theirs.nfev
+
+
+@pytest.mark.parametrize("n_residuals", [30, 3])
+def test_a_rank_deficient_or_underdetermined_fit_still_descends(n_residuals):
+    # Two gains that only their sum identifies (a singular value of 0), and, with 3
+    # residuals for 4 parameters, never full rank: every step is a boundary step.
+    def residual(theta):
+        return _stiff(theta)[:n_residuals]
+
+    def jacobian(theta):
+        return _stiff_jacobian(theta)[:, :n_residuals]
+
+    start = np.array([1.0, 5.0, 0.2, 0.1])
+    theta, cost = trust_region(residual, jacobian, start, 30)
+    assert cost == float(np.dot(residual(theta), residual(theta)))
+    assert cost < 0.01 * float(np.sum(residual(start) ** 2))
+
+
+def test_a_jacobian_that_fails_ends_the_search_where_it_is():
+    differences = ForwardDifferences(lambda t: None if t[0] > 0.75 else np.exp(t[0] * X) - Y,
+                                     1e-3, 1e-3)
+    theta, cost = trust_region(differences.residual, differences.jacobian,
+                               np.array([0.7495]), 20)
+    assert theta[0] == 0.7495 and cost == differences.best_cost
 
 
 def test_the_trust_region_never_accepts_a_non_finite_trial():

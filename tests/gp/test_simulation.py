@@ -15,6 +15,8 @@ from skgp_ehsi.gp.evolution import evolve
 from skgp_ehsi.gp.fitness import BUILTIN_METRICS
 from skgp_ehsi.gp.parse import parse
 from skgp_ehsi.gp.simulation import (
+    SimulationLayout,
+    Trajectory,
     constants_as_features,
     make_simulation_data,
     one_step_data,
@@ -217,3 +219,17 @@ def test_evolve_accepts_a_scorer_factory():
     )
     state = evolve(evolution_config(3), data, np.random.default_rng(0), scorer_factory=factory)
     assert np.isfinite(state.best_loss)
+
+
+@pytest.mark.parametrize("n_derivatives", [0, 1])
+def test_a_model_that_returns_one_value_for_every_segment_steps_them_all(n_derivatives):
+    # A callable may return a scalar (a constant model, or a numpy reduction): the loop
+    # broadcasts it over the segments, with or without derivative states.
+    held = SimulationLayout(n_inputs=1, n_derivatives=n_derivatives, sampling_period=0.1,
+                            derivative_step=speed_step, increment=False)
+    record = Trajectory(np.zeros(10), np.zeros((n_derivatives, 10)), np.zeros((1, 10)))
+    data = make_simulation_data([record], held, 3, band=(-10.0, 10.0))
+    outputs, diverged_at = step_segments(lambda rows: np.float64(0.5), data,
+                                         stop_on_divergence=False)
+    np.testing.assert_array_equal(outputs[np.isfinite(outputs)], 0.5)
+    assert data.n_segments > 1 and np.all(diverged_at == -1)
