@@ -331,14 +331,16 @@ def summary(frame: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def markdown(frame: pd.DataFrame, table: pd.DataFrame, command: str) -> str:
+def markdown(frame: pd.DataFrame, table: pd.DataFrame, command: str,
+             title: str = "Measured records: free-run RMS on the validation part",
+             module: str = "measured") -> str:
     lines = [
-        "# Measured records: free-run RMS on the validation part",
+        f"# {title}",
         "",
         f"Written by `{command}` on {datetime.date.today()} "
         f"(Python {platform.python_version()}, {platform.machine()}; {_versions()}).",
         "",
-        "Protocol: the module docstring of `benchmarks/measured.py`. RMS in the units of `y`; "
+        f"Protocol: the module docstring of `benchmarks/{module}.py`. RMS in the units of `y`; "
         "median and range over the seeds; `diverged` counts runs whose free run left 100 "
         "estimation ranges or turned non-finite; seconds are the median CPU time of one fit.",
         "",
@@ -368,7 +370,7 @@ def main(argv=None) -> pd.DataFrame:
     args = parser.parse_args(argv)
     if not DATA.is_dir():
         raise SystemExit(f"the measured records are not here: {DATA} is missing.")
-    from joblib import Parallel, delayed
+    from joblib import delayed
 
     from .tools import available
 
@@ -388,17 +390,32 @@ def main(argv=None) -> pd.DataFrame:
             for name in records for setting in settings for seed in seeds]
     jobs += [(name, delayed(narx_peer)(name, load(name), tool, seed))
              for name in records for tool in peers for seed in seeds]
-    fitted = Parallel(n_jobs=args.n_jobs)(job for _, job in jobs)
-    rows += [{"record": name, **row} for (name, _), row in zip(jobs, fitted, strict=True)]
+    return write_report(run_fits(rows, jobs, records, args.n_jobs), argv, args.output)
+
+
+def run_fits(rows: list[dict], jobs: list, records: list[str], n_jobs: int) -> pd.DataFrame:
+    """The rows already measured and those of the ``(record, delayed fit)`` jobs, run
+    ``n_jobs`` side by side, as one frame in the order of ``records``."""
+    from joblib import Parallel
+
+    fitted = Parallel(n_jobs=n_jobs)(job for _, job in jobs)
+    rows = rows + [{"record": name, **row} for (name, _), row in zip(jobs, fitted, strict=True)]
     frame = pd.DataFrame(rows)
     frame["order"] = frame["record"].map(records.index)
-    frame = frame.sort_values("order", kind="stable").drop(columns="order")
+    return frame.sort_values("order", kind="stable").drop(columns="order")
+
+
+def write_report(frame: pd.DataFrame, argv, output: str,
+                 title: str = "Measured records: free-run RMS on the validation part",
+                 module: str = "measured") -> pd.DataFrame:
+    """Write the table and every fit's equation to ``output`` (markdown) and its ``.json``
+    twin, with the command that ran (``argv``, or from the shell ``sys.argv``)."""
     table = summary(frame)
-    # From the shell argv is None: the command line is then sys.argv's.
-    command = "python -m benchmarks.measured " + shlex.join(sys.argv[1:] if argv is None else argv)
-    output = Path(args.output)
+    command = f"python -m benchmarks.{module} " + shlex.join(sys.argv[1:] if argv is None
+                                                            else argv)
+    output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)
-    output.write_text(markdown(frame, table, command.strip()))
+    output.write_text(markdown(frame, table, command.strip(), title, module))
     output.with_suffix(".json").write_text(json.dumps(
         frame.replace([np.inf], None).to_dict(orient="records"), indent=1))
     print(table.to_string(index=False))

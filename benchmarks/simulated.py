@@ -40,9 +40,6 @@ for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_name, "1")
 
 import argparse  # noqa: E402
-import json  # noqa: E402
-import shlex  # noqa: E402
-import sys  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
 from collections.abc import Callable  # noqa: E402
@@ -218,7 +215,7 @@ def main(argv=None) -> pd.DataFrame:
     parser.add_argument("--n-jobs", type=int, default=2, help="fits run side by side")
     parser.add_argument("--output", default=str(RESULTS / "simulated.md"))
     args = parser.parse_args(argv)
-    from joblib import Parallel, delayed
+    from joblib import delayed
 
     plants = args.plants.split(",")
     seeds = [int(s) for s in args.seeds.split(",")]
@@ -232,26 +229,10 @@ def main(argv=None) -> pd.DataFrame:
             rows.append({"record": name, **result})
     jobs = [(name, delayed(measured.skgp)(record(name), setting, seed))
             for name in plants for setting in settings for seed in seeds]
-    fitted = Parallel(n_jobs=args.n_jobs)(job for _, job in jobs)
-    rows += [{"record": name, **row} for (name, _), row in zip(jobs, fitted, strict=True)]
-    frame = pd.DataFrame(rows)
-    frame["order"] = frame["record"].map(plants.index)
-    frame = frame.sort_values("order", kind="stable").drop(columns="order")
-    table = measured.summary(frame)
-    command = "python -m benchmarks.simulated " + shlex.join(sys.argv[1:] if argv is None
-                                                             else argv)
-    text = measured.markdown(frame, table, command.strip()).replace(
-        "# Measured records: free-run RMS on the validation part",
-        "# Simulated plants: free-run RMS on the validation record", 1).replace(
-        "the module docstring of `benchmarks/measured.py`",
-        "the module docstring of `benchmarks/simulated.py`", 1)
-    output = Path(args.output)
-    output.parent.mkdir(parents=True, exist_ok=True)
-    output.write_text(text)
-    output.with_suffix(".json").write_text(json.dumps(
-        frame.replace([np.inf], None).to_dict(orient="records"), indent=1))
-    print(table.to_string(index=False))
-    return frame
+    return measured.write_report(measured.run_fits(rows, jobs, plants, args.n_jobs), argv,
+                                 args.output,
+                                 "Simulated plants: free-run RMS on the validation record",
+                                 "simulated")
 
 
 if __name__ == "__main__":

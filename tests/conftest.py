@@ -65,6 +65,24 @@ def _nonlinear_model(plant, speed, output_lags: int, input_lags: int, generation
 
 
 @pytest.fixture
+def stepped_and_free_run():
+    """``stepped_and_free_run(model, start, command)``: a fitted identifier's outputs stepped
+    by ``state_update`` from the linearisation ``start`` under ``command``, and its own free
+    run from the same rest, sample for sample."""
+    return _stepped_and_free_run
+
+
+def _stepped_and_free_run(model, start, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    free_run = model.predict(command[:, None],
+                             initial_output=np.full(model.max_lag_ + 1, start.output))
+    state, stepped = start.state, []
+    for value in command[model.max_lag_:-1]:
+        state = model.state_update(state, value)
+        stepped.append(state[0])
+    return np.array(stepped), free_run[model.max_lag_ + 1:]
+
+
+@pytest.fixture
 def held_out_score_of():
     """``held_out_score_of(rms, standard_error)``: a HeldOutScore whose two equal blocks give
     exactly that standard error."""

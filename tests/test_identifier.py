@@ -283,7 +283,8 @@ def test_a_continuous_time_model_identifies_a_first_order_plant():
     np.testing.assert_allclose(rest_points, 1.5 * np.tanh(0.6), atol=0.005)
 
 
-def test_the_state_update_of_a_continuous_time_model_steps_as_its_free_run():
+def test_the_state_update_of_a_continuous_time_model_steps_as_its_free_run(
+        stepped_and_free_run):
     # The state holds the output and its speed, the model's own integral of f; one
     # state_update is one Runge-Kutta period, as in predict. Whatever model 3 generations
     # find, the two must step alike.
@@ -296,13 +297,8 @@ def test_the_state_update_of_a_continuous_time_model_steps_as_its_free_run():
     start = model.linearize(0.2, y=0.05)
     assert start.state_names == ["y", "y_speed", "y_lag1", "u0_lag1"]
     command = np.r_[np.full(5, 0.2), np.linspace(0.2, 0.9, 60)]
-    free_run = model.predict(command[:, None],
-                             initial_output=np.full(model.max_lag_ + 1, start.output))
-    state, stepped = start.state, []
-    for value in command[model.max_lag_:-1]:
-        state = model.state_update(state, value)
-        stepped.append(state[0])
-    np.testing.assert_allclose(stepped, free_run[model.max_lag_ + 1:], rtol=1e-12, atol=1e-14)
+    stepped, free_run = stepped_and_free_run(model, start, command)
+    np.testing.assert_allclose(stepped, free_run, rtol=1e-12, atol=1e-14)
 
 
 def mass_spring_damper(u, dt=0.02):

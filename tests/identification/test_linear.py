@@ -25,19 +25,15 @@ def test_bad_operating_points_are_named(first_order_plant):
 
 
 @pytest.mark.parametrize("speed", [None, "derived"])
-def test_the_state_update_steps_as_the_free_run(speed, first_order_plant, nonlinear_model):
+def test_the_state_update_steps_as_the_free_run(speed, first_order_plant, nonlinear_model,
+                                                stepped_and_free_run):
     model = nonlinear_model(first_order_plant(2, 30, gain=2.0), speed, 2, 1, 4)
     start = model.linearize(0.1)
     command = np.r_[np.full(5, 0.1), np.linspace(0.1, 0.8, 60)]
-    free_run = model.predict(command[:, None],
-                             initial_output=np.full(model.max_lag_ + 1, start.output))
-    state, stepped = start.state, []
-    for value in command[model.max_lag_:-1]:
-        state = model.state_update(state, value)
-        stepped.append(state[0])
-    np.testing.assert_allclose(stepped, free_run[model.max_lag_ + 1:], rtol=1e-12, atol=1e-14)
+    stepped, free_run = stepped_and_free_run(model, start, command)
+    np.testing.assert_allclose(stepped, free_run, rtol=1e-12, atol=1e-14)
     with pytest.raises(ValueError, match="state must hold the model's"):
-        model.state_update(state[:-1], 0.0)
+        model.state_update(start.state[:-1], 0.0)
 
 
 def test_python_control_runs_the_whole_equation_as_the_free_run(first_order_plant):
