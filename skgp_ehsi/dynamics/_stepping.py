@@ -20,9 +20,9 @@ from sklearn.linear_model import LinearRegression
 from sklearn.pipeline import Pipeline
 from sklearn.utils.validation import check_is_fitted
 
-from ..gp.simulation import SimulationData, SimulationLayout, step_segments
+from ..gp.simulation import SimulationData, step_segments
 from .derivative import filter_coefficient, speed_step
-from .features import DynamicFeatures, feature_names
+from .features import DynamicFeatures, feature_layout, feature_names
 
 # The divergence bound of a free run outside fitting (this module's, and
 # GPSystemIdentifier.predict's), as a multiple of the largest measured (or initial)
@@ -179,11 +179,10 @@ def run_steps(plan: Plan, position: np.ndarray, speed: np.ndarray, commands: np.
     """
     n_traj = position.shape[0]
     has_speed = plan.speed is not None
-    layout = SimulationLayout(
-        n_inputs=1, output_lags=plan.position_lags, input_lags=plan.command_lags,
-        n_derivatives=int(has_speed), sampling_period=plan.sampling_period, alpha=plan.alpha,
-        derivative_step=speed_step, increment=plan.increment,
-    )
+    layout = feature_layout(speed=plan.speed, position_lags=plan.position_lags,
+                            command_lags=plan.command_lags,
+                            sampling_period=plan.sampling_period, alpha=plan.alpha,
+                            increment=plan.increment)
     n_steps = commands.shape[0]
     segments = SimulationData(
         layout, commands, position[:, 0].copy(), position[:, 1:].T.copy(),
@@ -193,7 +192,7 @@ def run_steps(plan: Plan, position: np.ndarray, speed: np.ndarray, commands: np.
     )
 
     def predict(rows: np.ndarray) -> np.ndarray:
-        # The model reads samples as rows, in DynamicFeatures' order, which is the layout's.
+        # The model reads samples as rows, in DynamicFeatures' columns: the layout's order.
         return plan.predict(np.ascontiguousarray(rows.T))
 
     with warnings.catch_warnings():

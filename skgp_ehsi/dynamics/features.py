@@ -19,10 +19,12 @@ from sklearn.exceptions import NotFittedError
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import _check_feature_names_in, check_is_fitted, validate_data
 
+from ..gp.simulation import SimulationLayout
 from ._records import PERIOD_RTOL, RECORD_COLUMNS, infer_sampling_period, validate_record
-from .derivative import derive_speed
+from .derivative import derive_speed, speed_step
 
-__all__ = ["DynamicFeatures", "RecordSignals", "feature_names", "lag_matrix", "make_one_step_data"]
+__all__ = ["DynamicFeatures", "RecordSignals", "feature_layout", "feature_names", "lag_matrix",
+           "make_one_step_data"]
 
 #: The paper's features: the current position, speed and command.
 FEATURE_NAMES = ("x1", "x2", "x3")
@@ -46,10 +48,38 @@ def feature_names(
     ['x1', 'x3']
     """
     position, speed_name, command = FEATURE_NAMES
-    names = [position] + ([speed_name] if speed is not None else []) + [command]
-    names += [f"{position}_lag{j}" for j in range(1, position_lags + 1)]
-    names += [f"{command}_lag{j}" for j in range(1, command_lags + 1)]
+    layout = feature_layout(speed=speed, position_lags=position_lags, command_lags=command_lags)
+    names = [""] * layout.n_features
+    names[0] = position
+    if layout.n_derivatives:
+        names[1] = speed_name
+    current, *lagged = layout.input_slots.tolist()
+    names[current] = command
+    for j, slot in enumerate(lagged, start=1):
+        names[slot] = f"{command}_lag{j}"
+    for j in range(1, position_lags + 1):
+        names[layout.lag_slot + j - 1] = f"{position}_lag{j}"
     return names
+
+
+def feature_layout(*, speed: str | None, position_lags: int, command_lags: int,
+                   sampling_period: float = 1.0, alpha: float = 0.0,
+                   increment: bool = True) -> SimulationLayout:
+    """The engine's layout of :class:`DynamicFeatures`' columns: the position as the output,
+    the speed (if any) as its one derivative, the command as the one input, then the
+    position's and the command's lags. The columns are built in its order, so a regressor
+    fitted on them steps in :func:`skgp_ehsi.gp.simulation.step_segments` as it is.
+
+    Examples
+    --------
+    >>> layout = feature_layout(speed="derived", position_lags=1, command_lags=2)
+    >>> layout.n_features, layout.lag_slot, layout.input_slots.tolist()
+    (6, 3, [2, 4, 5])
+    """
+    return SimulationLayout(n_inputs=1, output_lags=position_lags, input_lags=command_lags,
+                            n_derivatives=int(speed is not None),
+                            sampling_period=sampling_period, alpha=alpha,
+                            derivative_step=speed_step, increment=increment)
 
 
 def lag_matrix(values: np.ndarray, n_lags: int) -> np.ndarray:
@@ -231,16 +261,20 @@ class DynamicFeatures(TransformerMixin, BaseEstimator):
         """
         check_is_fitted(self)
         columns = self._read(X, reset=False)
-        parts = [columns.position[:, None]]
+        layout = feature_layout(speed=self.speed, position_lags=self.position_lags,
+                                command_lags=self.command_lags)
+        features = np.empty((columns.position.shape[0], layout.n_features))
+        features[:, 0] = columns.position
         if self.speed == "measured":
-            parts.append(columns.speed[:, None])
+            features[:, 1] = columns.speed
         elif self.speed == "derived":
             dt = columns.sampling_period
-            parts.append(derive_speed(columns.position, dt, self.speed_time_constant)[:, None])
-        parts.append(columns.command[:, None])
-        parts.append(lag_matrix(columns.position, self.position_lags))
-        parts.append(lag_matrix(columns.command, self.command_lags))
-        return np.hstack(parts)
+            features[:, 1] = derive_speed(columns.position, dt, self.speed_time_constant)
+        features[:, layout.input_slots] = np.column_stack(
+            [columns.command, lag_matrix(columns.command, self.command_lags)])
+        features[:, layout.lag_slot:layout.lag_slot + self.position_lags] = lag_matrix(
+            columns.position, self.position_lags)
+        return features
 
     def get_feature_names_out(self, input_features: Any = None) -> np.ndarray:
         """Names of the output features, e.g. ``["x1", "x2", "x3", "x1_lag1"]``.

@@ -316,3 +316,31 @@ def test_pipeline_cross_validates_with_time_series_split(target, coef):
     # The law is exactly linear in (x1, x2, x3), so every forward split predicts it exactly.
     assert np.all(-scores < 1e-9 * np.abs(y).max())
     np.testing.assert_allclose(model.fit(X, y)[-1].coef_, coef, atol=1e-9)
+
+
+@pytest.mark.parametrize("speed, position_lags, command_lags",
+                         [(None, 0, 0), ("measured", 2, 0), ("derived", 1, 3), (None, 3, 2)])
+def test_the_columns_sit_where_the_engines_layout_reads_them(speed, position_lags,
+                                                              command_lags):
+    # The stepping loop reads a regressor's rows by the layout's slots; the columns and their
+    # names are built from the same layout, so the two cannot drift apart.
+    from skgp_ehsi.dynamics.features import feature_layout
+
+    record = make_record()
+    features = DynamicFeatures(speed=speed, position_lags=position_lags,
+                               command_lags=command_lags, speed_time_constant=TAU)
+    matrix = features.fit_transform(record)
+    layout = feature_layout(speed=speed, position_lags=position_lags,
+                            command_lags=command_lags)
+    names = list(features.get_feature_names_out())
+    assert matrix.shape[1] == layout.n_features == len(names)
+    np.testing.assert_array_equal(matrix[:, 0], record["position"])
+    np.testing.assert_array_equal(matrix[:, layout.input_slots[0]], record["command"])
+    np.testing.assert_array_equal(
+        matrix[:, layout.input_slots[1:]],
+        lag_matrix(record["command"].to_numpy(), command_lags))
+    np.testing.assert_array_equal(
+        matrix[:, layout.lag_slot:layout.lag_slot + position_lags],
+        lag_matrix(record["position"].to_numpy(), position_lags))
+    assert [names[s] for s in layout.input_slots] == ["x3"] + [
+        f"x3_lag{j}" for j in range(1, command_lags + 1)]
