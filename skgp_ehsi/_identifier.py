@@ -112,8 +112,8 @@ class GPSystemIdentifier(LinearModelsMixin, RegressorMixin, BaseEstimator):
         one-step phase fits ``f`` to forward differences of the highest state. Suits
         fast-sampled mechanical systems, whose discrete increments are tiny; the filtered
         speed of the records starts each simulation, so keep ``speed_time_constant`` short.
-        Both engines run them; they have no ``linearize``/``state_update`` yet
-        (``equilibria`` works).
+        Both engines run them; ``linearize`` and ``state_update`` work on the Runge-Kutta
+        step of one sampling period.
     fitness : {"multiple_shooting", "free_run", "one_step"}, default="multiple_shooting"
         What candidates are ranked by: the simulation error over segments of ``horizon``
         steps, over whole records, or the one-step-ahead error.
