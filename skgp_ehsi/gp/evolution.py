@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .compiled_variation import CompiledCrossovers
 from .fitness import Fitness
 from .init import TerminalSpec, initial_population
 from .parallel import FitData, Scorer, ScoreSettings
@@ -255,6 +256,23 @@ def _input_box(config: EvolutionConfig, data: FitData) -> InputBox | None:
     return InputBox.of_rows(data.rows, config.engine) if config.singularity_check else None
 
 
+def _child(rng: np.random.Generator, config: EvolutionConfig, programs: list[Program],
+           parents: np.ndarray, k: int, operation: int) -> Program:
+    """Child ``k``, made by the operation drawn for it (its first parent if unchanged)."""
+    parent = programs[parents[2 * k]]
+    if operation == 0:
+        return crossover(rng, parent, programs[parents[2 * k + 1]], config.max_depth,
+                         max_size=config.max_size)
+    if operation == 1:
+        return subtree_mutation(rng, parent, config.function_set, config.terminals,
+                                config.max_depth, max_size=config.max_size)
+    if operation == 2:
+        return hoist_mutation(rng, parent)
+    if operation == 3:
+        return point_mutation(rng, parent, config.terminals, config.p_point_replace)
+    return parent
+
+
 def _breed(state: RunState, config: EvolutionConfig) -> np.ndarray:
     """Replace the population by the next one; return the indices that need scoring."""
     rng = state.rng
@@ -276,25 +294,27 @@ def _breed(state: RunState, config: EvolutionConfig) -> np.ndarray:
 
     programs = [state.programs[i] for i in elites]
     carried = list(elites)  # index in the old population, or -1 for a changed child
-    for k in range(n_children):
-        parent = state.programs[parents[2 * k]]
-        op = operators[k]
-        if op == 0:
-            child = crossover(rng, parent, state.programs[parents[2 * k + 1]], config.max_depth,
-                              max_size=config.max_size)
-        elif op == 1:
-            child = subtree_mutation(
-                rng, parent, config.function_set, config.terminals, config.max_depth,
-                max_size=config.max_size,
-            )
-        elif op == 2:
-            child = hoist_mutation(rng, parent)
-        elif op == 3:
-            child = point_mutation(rng, parent, config.terminals, config.p_point_replace)
+    compiled = (
+        CompiledCrossovers(state.programs, parents, operators, config.max_depth, config.max_size)
+        if config.engine == "compiled" else None
+    )
+    k = 0
+    while k < n_children:
+        if compiled is not None:
+            # Crossovers and copies in one compiled stretch, up to the next mutation.
+            stop = compiled.make(rng, k)
+            made = [compiled.child(j) for j in range(k, stop)]
         else:
-            child = parent
-        programs.append(child)
-        carried.append(parents[2 * k] if child is parent else -1)
+            stop = k + 1
+            made = [_child(rng, config, state.programs, parents, k, operators[k])]
+        if compiled is not None and stop < n_children:
+            made.append(_child(rng, config, state.programs, parents, stop, operators[stop]))
+            compiled.skip(stop)
+            stop += 1
+        for j, child in zip(range(k, stop), made, strict=True):
+            programs.append(child)
+            carried.append(parents[2 * j] if child is state.programs[parents[2 * j]] else -1)
+        k = stop
     carried = np.asarray(carried)
     keep = carried >= 0
     source = carried[keep]

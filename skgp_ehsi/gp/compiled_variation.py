@@ -1,0 +1,88 @@
+"""Compiled breeding: a generation's crossovers in one numba call (the ``fast`` extra).
+
+Subtree crossover is nine in ten of a generation's children, and in Python it costs about as
+much as scoring them on the compiled engine. :class:`CompiledCrossovers` makes them over the
+population's flat arrays instead, drawing from the run's generator exactly as
+:func:`~skgp_ehsi.gp.variation.crossover` does: the children, and so the models, are the same
+as the numpy engine's, to the bit. The rarer mutations stay in Python; the caller makes them
+in their turn, between the compiled stretches, so the draws keep their order.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+
+import numpy as np
+
+from .program import Program
+from .variation import MAX_RETRIES, P_FUNCTION_NODE
+
+__all__ = ["CompiledCrossovers"]
+
+
+@functools.cache
+def _kernels():
+    from . import _breeding_kernels
+
+    return _breeding_kernels
+
+
+class CompiledCrossovers:
+    """The crossovers and copies of one generation's children, made in compiled stretches.
+
+    Parameters
+    ----------
+    programs : sequence of Program
+        The population the parents are drawn from; all share one function set.
+    parents : ndarray of int
+        ``parents[2k]`` and ``parents[2k + 1]`` are child ``k``'s parents (the second is used by
+        crossover only).
+    operations : ndarray of int
+        Child ``k``'s operation, as ``evolution._breed`` numbers them: 0 crossover, 1-3 the
+        mutations (left to the caller), 4 reproduction.
+    max_depth, max_size : int, int or None
+        The limits of :func:`~skgp_ehsi.gp.variation.crossover`.
+    """
+
+    def __init__(self, programs: Sequence[Program], parents: np.ndarray,
+                 operations: np.ndarray, max_depth: int, max_size: int | None):
+        self._programs = programs
+        self._function_set = programs[0].function_set
+        sizes = np.fromiter((p.size for p in programs), dtype=np.int64, count=len(programs))
+        self._offsets = np.concatenate([[0], np.cumsum(sizes)])
+        self._codes = np.concatenate([p.codes for p in programs])
+        self._constants = np.concatenate([p.constants for p in programs])
+        self._parents = np.ascontiguousarray(parents, dtype=np.int64)
+        self._operations = np.ascontiguousarray(operations, dtype=np.int64)
+        self._max_depth = int(max_depth)
+        self._max_size = -1 if max_size is None else int(max_size)
+        n_children = self._operations.size
+        # A child is at most its two parents' sizes together (less the cut node).
+        room = int(sizes[self._parents].sum()) if n_children else 0
+        self._out_codes = np.empty(room, dtype=np.int32)
+        self._out_constants = np.empty(room, dtype=np.float64)
+        self._out_offsets = np.zeros(n_children + 1, dtype=np.int64)
+        self._changed = np.zeros(n_children, dtype=bool)
+
+    def make(self, rng: np.random.Generator, first: int) -> int:
+        """Make children ``first, ...`` up to the next mutation; return that child's index
+        (or the number of children)."""
+        return int(_kernels().crossovers(
+            rng, self._codes, self._constants, self._offsets,
+            self._function_set.arities.astype(np.int64), self._parents, self._operations,
+            first, self._max_depth, self._max_size, MAX_RETRIES, P_FUNCTION_NODE,
+            self._out_codes, self._out_constants, self._out_offsets, self._changed,
+        ))
+
+    def skip(self, k: int) -> None:
+        """Child ``k`` was made by the caller: the next stretch starts where this one ended."""
+        self._out_offsets[k + 1] = self._out_offsets[k]
+
+    def child(self, k: int) -> Program:
+        """Child ``k`` (made by :meth:`make`): a new program, or its first parent unchanged."""
+        if not self._changed[k]:
+            return self._programs[self._parents[2 * k]]
+        begin, end = self._out_offsets[k], self._out_offsets[k + 1]
+        return Program(self._out_codes[begin:end], self._out_constants[begin:end],
+                       self._function_set, validate=False)
