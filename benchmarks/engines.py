@@ -11,7 +11,9 @@ Two measurements, both on one core (BLAS at one thread, ``n_jobs=1``), CPU secon
 - fits: ``GPRegressor`` at the throughput family's settings (population 500, 30 generations,
   2,000 samples, add/sub/mul/div/tanh, ``const_optimization_share=0``) on two targets over
   ``random_state`` 0-4 with each engine: CPU seconds and test R² per seed (the engines evolve
-  different models from the same seed, since their ``tanh`` differs in the last bit).
+  different models from the same seed, since their ``tanh`` differs in the last bit); and, in
+  the same run, pyoperon (its defaults: no local search) and gplearn at the same population,
+  generations and library, with the ratios of the median CPU times.
 
 Usage::
 
@@ -37,6 +39,7 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+from sklearn.metrics import r2_score  # noqa: E402
 
 from benchmarks.report import md_table  # noqa: E402
 
@@ -48,6 +51,7 @@ TARGETS = {
     - 0.5 * x[:, 0] / (1 + x[:, 2] ** 2),
 }
 ENGINES = ("numpy", "compiled")
+FUNCTIONS = ("add", "sub", "mul", "div", "tanh")
 
 
 def _data(n: int, seed: int) -> np.ndarray:
@@ -83,9 +87,17 @@ def scoring(repeats: int = 5) -> list[dict]:
     return rows
 
 
+#: The peers at the same settings, through benchmarks.tools: pyoperon with its defaults (no local
+#: search), gplearn with its own.
+PEERS = ("pyoperon", "gplearn")
+
+
 def fits(seeds=range(5)) -> list[dict]:
     from skgp_ehsi import GPRegressor
 
+    from . import tools
+
+    available = tools.available()
     X, X_test = _data(2000, 0), _data(2000, 1)
     rows = []
     for name, target in TARGETS.items():
@@ -93,16 +105,35 @@ def fits(seeds=range(5)) -> list[dict]:
         for engine in ENGINES:
             for seed in seeds:
                 model = GPRegressor(population_size=500, generations=30, n_jobs=1,
-                                    function_set=("add", "sub", "mul", "div", "tanh"),
-                                    const_optimization_share=0.0, random_state=seed,
-                                    engine=engine)
+                                    function_set=FUNCTIONS, const_optimization_share=0.0,
+                                    random_state=seed, engine=engine)
                 started = time.process_time()
                 model.fit(X, y)
                 rows.append({"target": name, "engine": engine, "seed": seed,
                              "cpu_s": time.process_time() - started,
                              "test_r2": model.score(X_test, y_test),
                              "size": model.program_.size})
+        for peer in (p for p in PEERS if available[p]):
+            for seed in seeds:
+                fitted = tools.fit(peer, X, y, population=500, generations=30,
+                                   functions=FUNCTIONS, seed=seed)
+                rows.append({"target": name, "engine": peer, "seed": seed,
+                             "cpu_s": fitted.cpu_seconds,
+                             "test_r2": float(r2_score(y_test, fitted.predict(X_test))),
+                             "size": fitted.size})
     return rows
+
+
+def ratios(fit_rows: pd.DataFrame) -> pd.DataFrame:
+    """Each engine's median fit CPU time over each peer's, per target (same seeds, one run)."""
+    medians = fit_rows.groupby(["target", "engine"])["cpu_s"].median().unstack()
+    table = []
+    for target, row in medians.iterrows():
+        for engine in ENGINES:
+            table.append({"target": target, "engine": engine, **{
+                f"cpu / {peer}": round(row[engine] / row[peer], 3)
+                for peer in PEERS if peer in row and np.isfinite(row[peer])}})
+    return pd.DataFrame(table)
 
 
 #: GPSystemIdentifier on the bundled actuator: a small budget, multiple shooting over 10-step
@@ -198,6 +229,9 @@ def main(argv=None) -> None:
         "## Scoring 500 random programs on 2,000 samples (fastest of the repeats)", "",
         md_table(score_rows), "",
         "## Fits, seeds 0-4: median and range", "", md_table(summary), "",
+        "## Fit CPU time against the peers (ratio of medians)", "",
+        "The issue-15 target: compiled at most 0.5 of pyoperon's and 1/20 (0.05) of "
+        "gplearn's, on every target.", "", md_table(ratios(fit_rows)), "",
         "## Fits, per seed", "", md_table(fit_rows), "",
         "## GPSystemIdentifier on the bundled actuator (IDENTIFIER: population 150, 25 "
         "generations, multiple shooting; the rest at the defaults), seeds 0-2",
