@@ -67,96 +67,131 @@ def _saturate(v):  # pragma: no cover - compiled
     return -1.0 if v < -1.0 else (1.0 if v > 1.0 else v)
 
 
+def stack_rows(size: int, n_features: int) -> int:
+    """Rows of the work array :func:`run` needs for programs of up to ``size`` nodes."""
+    return n_features + size + 1
+
+
+@njit(inline="always", nogil=True)
+def copy_features(rows, first, n, work):  # pragma: no cover - compiled
+    """Samples ``first:first + n`` of the features into the first rows of ``work``."""
+    for f in range(rows.shape[0]):
+        for k in range(n):
+            work[f, k] = rows[f, first + k]
+
+
 @njit(inline="always", nogil=True, error_model="numpy")
-def run(ops, constants, begin, end, rows, first, n, stack):  # pragma: no cover - compiled
-    """One program (codes ``begin:end``) on samples ``first:first + n``; the result is
-    left in ``stack[0, :n]``."""
+def run(ops, constants, begin, end, work, n_features, n, slots):  # pragma: no cover - compiled
+    """One program (codes ``begin:end``) on ``n`` samples whose features are rows
+    ``0:n_features`` of ``work`` (:func:`copy_features`); returns the row holding the result.
+
+    The rows after the features are the stack: level ``L``'s value is computed into row
+    ``n_features + L``, and ``slots[L]`` says which row holds it, a feature's own row for a
+    feature leaf, which is read where it is instead of copied (a leaf in two is a feature).
+    """
     top = 0
     for i in range(end - 1, begin - 1, -1):
         op = ops[i]
         if op == -1:
+            row = n_features + top
             value = constants[i]
             for k in range(n):
-                stack[top, k] = value
+                work[row, k] = value
+            slots[top] = row
             top += 1
             continue
         if op < -1:
-            feature = -op - 2
-            for k in range(n):
-                stack[top, k] = rows[feature, first + k]
+            slots[top] = -op - 2
             top += 1
             continue
         if op <= _DIV:
-            # Binary: the first argument is on top, the second below it.
-            a, b = top - 1, top - 2
+            # Binary: the first argument is on top, the second below it; the result goes to
+            # the second's level (a feature's row is never written).
+            a, b = slots[top - 1], slots[top - 2]
+            out = n_features + top - 2
+            slots[top - 2] = out
             if op == _ADD:
                 for k in range(n):
-                    stack[b, k] = stack[a, k] + stack[b, k]
+                    work[out, k] = work[a, k] + work[b, k]
             elif op == _SUB:
                 for k in range(n):
-                    stack[b, k] = stack[a, k] - stack[b, k]
+                    work[out, k] = work[a, k] - work[b, k]
             elif op == _MUL:
                 for k in range(n):
-                    stack[b, k] = stack[a, k] * stack[b, k]
+                    work[out, k] = work[a, k] * work[b, k]
             else:
                 for k in range(n):
-                    d = stack[b, k]
+                    d = work[b, k]
                     # "not |d| >= threshold": NaN counts as unsafe, as in numpy's
-                    stack[b, k] = stack[a, k] / d if abs(d) >= PROTECTION_THRESHOLD else 1.0
+                    work[out, k] = work[a, k] / d if abs(d) >= PROTECTION_THRESHOLD else 1.0
             top -= 1
             continue
-        a = top - 1
+        # Unary: in place, on a copy of the argument if it is a feature's row (loops that
+        # read and write one row vectorise; tanh's does not when the rows may overlap).
+        a = n_features + top - 1
+        feature = slots[top - 1]
+        if feature != a:
+            for k in range(n):
+                work[a, k] = work[feature, k]
+            slots[top - 1] = a
         if op == _INV:
             for k in range(n):
-                d = stack[a, k]
-                stack[a, k] = 1.0 / d if abs(d) >= PROTECTION_THRESHOLD else 1.0
+                d = work[a, k]
+                work[a, k] = 1.0 / d if abs(d) >= PROTECTION_THRESHOLD else 1.0
         elif op == _NEG:
             for k in range(n):
-                stack[a, k] = -stack[a, k]
+                work[a, k] = -work[a, k]
         elif op == _SQUARE:
             for k in range(n):
-                stack[a, k] = stack[a, k] * stack[a, k]
+                work[a, k] = work[a, k] * work[a, k]
         elif op == _SQRT:
             for k in range(n):
-                stack[a, k] = np.sqrt(abs(stack[a, k]))
+                work[a, k] = np.sqrt(abs(work[a, k]))
         elif op == _LOG:
             for k in range(n):
-                m = abs(stack[a, k])
-                stack[a, k] = np.log(m) if m >= PROTECTION_THRESHOLD else 0.0
+                m = abs(work[a, k])
+                work[a, k] = np.log(m) if m >= PROTECTION_THRESHOLD else 0.0
         elif op == _EXP:
             for k in range(n):
-                x = stack[a, k]
+                x = work[a, k]
                 # "x > clip" keeps NaN, as np.minimum does.
-                stack[a, k] = np.exp(EXP_CLIP if x > EXP_CLIP else x)
+                work[a, k] = np.exp(EXP_CLIP if x > EXP_CLIP else x)
         elif op == _SIN:
             for k in range(n):
-                stack[a, k] = np.sin(stack[a, k])
+                work[a, k] = np.sin(work[a, k])
         elif op == _COS:
             for k in range(n):
-                stack[a, k] = np.cos(stack[a, k])
+                work[a, k] = np.cos(work[a, k])
         elif op == _TANH:
             for k in range(n):
-                stack[a, k] = _tanh(stack[a, k])
+                work[a, k] = _tanh(work[a, k])
         elif op == _ABS:
             for k in range(n):
-                stack[a, k] = abs(stack[a, k])
+                work[a, k] = abs(work[a, k])
         elif op == _SAT:
             for k in range(n):
-                stack[a, k] = _saturate(stack[a, k])
+                work[a, k] = _saturate(work[a, k])
         else:
             for k in range(n):
-                x = stack[a, k]
-                stack[a, k] = x - _saturate(x)
+                x = work[a, k]
+                work[a, k] = x - _saturate(x)
+    return slots[0]
+
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def evaluate_block(ops, constants, starts, rows, out, stack):  # pragma: no cover - compiled
-    n_samples = rows.shape[1]
-    for p in range(starts.size - 1):
-        for first in range(0, n_samples, LANES):
-            n = min(LANES, n_samples - first)
-            run(ops, constants, starts[p], starts[p + 1], rows, first, n, stack)
+    """Every program on every sample into ``out``; ``stack`` has :func:`stack_rows` rows."""
+    n_features, n_samples = rows.shape
+    slots = np.empty(stack.shape[0], dtype=np.int64)
+    # Sample block by sample block, every program on it: the block's features are copied
+    # once for the whole population.
+    for first in range(0, n_samples, LANES):
+        n = min(LANES, n_samples - first)
+        copy_features(rows, first, n, stack)
+        for p in range(starts.size - 1):
+            row = run(ops, constants, starts[p], starts[p + 1], stack, n_features, n, slots)
             for k in range(n):
-                out[p, first + k] = stack[0, k]
+                out[p, first + k] = stack[row, k]
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def simulate_segments(ops, constants, size, intercept, slope, exogenous, y0, y_lags,
@@ -170,6 +205,7 @@ def simulate_segments(ops, constants, size, intercept, slope, exogenous, y0, y_l
     y, lags, derivatives = y0.copy(), y_lags.copy(), derivatives0.copy()
     alive = np.ones(n_segments, dtype=np.bool_)
     rows = np.empty((n_features, n_segments))
+    slots = np.empty(stack.shape[0], dtype=np.int64)
     following = np.empty(n_segments)
     updates = np.empty(n_derivatives)
     integrated = np.empty((n_derivatives, n_segments))  # a continuous model's new states
@@ -187,9 +223,10 @@ def simulate_segments(ops, constants, size, intercept, slope, exogenous, y0, y_l
             rows[lag_slot + p] = lags[p]
         if continuous:
             _runge_kutta_step(ops, constants, size, intercept, slope, rows, y, derivatives, dt,
-                              following, integrated, stack, base, trial, slopes)
+                              following, integrated, stack, slots, base, trial, slopes)
         else:
-            _scaled_values(ops, constants, size, intercept, slope, rows, stack, following)
+            _scaled_values(ops, constants, size, intercept, slope, rows, stack, slots,
+                           following)
             if increment:
                 for s in range(n_segments):
                     following[s] = y[s] + following[s]
@@ -234,15 +271,16 @@ def simulate_segments(ops, constants, size, intercept, slope, exogenous, y0, y_l
 
 
 @njit(inline="always", nogil=True, error_model="numpy")
-def _scaled_values(ops, constants, size, intercept, slope, rows, stack,
+def _scaled_values(ops, constants, size, intercept, slope, rows, stack, slots,
                    out):  # pragma: no cover - compiled
     """``intercept + slope * program`` on every column of ``rows``, into ``out``."""
     scaled = slope != 1.0 or intercept != 0.0
     for first in range(0, out.size, LANES):
         n = min(LANES, out.size - first)
-        run(ops, constants, 0, size, rows, first, n, stack)
+        copy_features(rows, first, n, stack)
+        row = run(ops, constants, 0, size, stack, rows.shape[0], n, slots)
         for k in range(n):
-            change = stack[0, k]
+            change = stack[row, k]
             if scaled:
                 change = intercept + slope * change
             out[first + k] = change
@@ -250,7 +288,7 @@ def _scaled_values(ops, constants, size, intercept, slope, rows, stack,
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _runge_kutta_step(ops, constants, size, intercept, slope, rows, y, derivatives, dt,
-                      following, integrated, stack, base, trial,
+                      following, integrated, stack, slots, base, trial,
                       slopes):  # pragma: no cover - compiled
     """``skgp_ehsi.gp.simulation._runge_kutta_step``, the same operations in the same order:
     the state ``(y, y', ..., y^(n))`` one period on, the program giving ``y^(n+1)``;
@@ -268,7 +306,7 @@ def _runge_kutta_step(ops, constants, size, intercept, slope, rows, y, derivativ
                 value = base[i, s] if stage == 0 else base[i, s] + step * slopes[stage - 1, i, s]
                 trial[i, s] = value
                 rows[i, s] = value
-        _scaled_values(ops, constants, size, intercept, slope, rows, stack,
+        _scaled_values(ops, constants, size, intercept, slope, rows, stack, slots,
                        slopes[stage, n_derivatives])
         for i in range(n_derivatives):
             for s in range(n_segments):

@@ -88,7 +88,8 @@ def _kernels():
     """The compiled loops (evaluation, simulation); numba compiles or loads them on first call."""
     from . import _kernels
 
-    return (_kernels.evaluate_block, _kernels.simulate_segments, _kernels.interval_bounds)
+    return (_kernels.evaluate_block, _kernels.simulate_segments, _kernels.interval_bounds,
+            _kernels.stack_rows)
 
 
 @functools.cache
@@ -130,9 +131,9 @@ class CompiledEvaluator:
         Every program's function set must be :func:`compilable`.
         """
         ops, constants, starts = self._encode(programs)
-        # A reverse pass over prefix codes holds at most one value per leaf: size bounds it
-        # without the per-node walk that depth costs on every new program.
-        levels = max((p.size for p in programs), default=1) + 1
+        # A reverse pass over prefix codes holds at most one value per leaf: size bounds the
+        # stack without the per-node walk that depth costs on every new program.
+        levels = _kernels()[3](max((p.size for p in programs), default=1), self.rows.shape[0])
         if self._stack.shape[0] < levels:
             self._stack = np.empty((levels, _LANES))
         _kernel()(ops, constants, starts, self.rows, out, self._stack)
@@ -174,7 +175,7 @@ def simulate_segments(program: Program, intercept: float, slope: float, data: An
     horizon, n_segments = data.active.shape
     outputs = np.full((horizon, n_segments), np.nan)
     diverged_at = np.full(n_segments, -1, dtype=np.int64)
-    stack = np.empty((program.size + 1, _LANES))
+    stack = np.empty((_kernels()[3](program.size, int(layout.n_features)), _LANES))
     finished = _kernels()[1](
         ops, constants, program.size, float(intercept), float(slope), data.exogenous,
         data.y0, data.y_lags, data.derivatives0, data.active, data.lower, data.upper,

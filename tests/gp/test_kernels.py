@@ -43,7 +43,8 @@ def evaluate_block(kernels, programs, rows):
     constants = np.concatenate([p.constants for p in programs])
     starts = np.cumsum([0] + [p.size for p in programs]).astype(np.int64)
     out = np.empty((len(programs), rows.shape[1]))
-    stack = np.empty((max(p.size for p in programs) + 1, kernels.LANES))
+    stack = np.empty((kernels.stack_rows(max(p.size for p in programs), rows.shape[0]),
+                      kernels.LANES))
     kernels.evaluate_block(ops, constants, starts, np.ascontiguousarray(rows), out, stack)
     return out
 
@@ -119,7 +120,7 @@ def simulate(kernels, text, y0, horizon, *, n_derivatives=0, derivatives=None, i
     active = np.ones((horizon, n_segments), dtype=np.bool_) if active is None else active
     outputs = np.full((horizon, n_segments), np.nan)
     diverged_at = np.full(n_segments, -1, dtype=np.int64)
-    stack = np.empty((program.size + 1, kernels.LANES))
+    stack = np.empty((kernels.stack_rows(program.size, n_features), kernels.LANES))
     finished = kernels.simulate_segments(
         opcodes(kernels, program), program.constants, program.size, intercept, slope, exogenous,
         y0, y_lags, derivatives0, active, lower, upper, input_slots, lag_slot, n_features,
