@@ -1,9 +1,11 @@
-"""The numba loop of compiled breeding: subtree crossover over a generation's flat arrays.
+"""The numba loops of compiled breeding: subtree crossover over a generation's flat arrays,
+and random trees.
 
-It draws from the run's own ``numpy.random.Generator`` (numba reads and advances the same bit
-generator) in exactly the order :func:`skgp_ehsi.gp.variation.crossover` does, so a child is
-the same program, to the bit, on either engine; ``tests/gp/test_compiled_variation.py`` checks
-it. At module level so that numba's cache keeps it between interpreters.
+They draw from the run's own ``numpy.random.Generator`` (numba reads and advances the same bit
+generator) in exactly the order :func:`skgp_ehsi.gp.variation.crossover` and
+:func:`skgp_ehsi.gp.init.random_tree` do, so a program is the same, to the bit, on either
+engine; ``tests/gp/test_compiled_variation.py`` checks it. At module level so that numba's
+cache keeps them between interpreters.
 """
 
 from __future__ import annotations
@@ -152,3 +154,53 @@ def crossovers(rng, codes, constants, offsets, code_arities, parents, operations
         out_offsets[k + 1] = position
         k += 1
     return k
+
+
+@njit(cache=True, nogil=True)
+def _grown(values, size):  # pragma: no cover - compiled
+    """``values`` with room for twice ``size`` entries, the first ``size`` kept."""
+    bigger = np.empty(2 * size, values.dtype)
+    bigger[:size] = values[:size]
+    return bigger
+
+
+@njit(cache=True, nogil=True)
+def random_tree(rng, depth, full, binary, code_arities, n_features, constant_low,
+                constant_high, has_constants, p_function,
+                binary_top_levels):  # pragma: no cover - compiled
+    """``(codes, constants)`` of :func:`skgp_ehsi.gp.init.random_tree`'s tree, drawn in its
+    order: the same tree from the same generator state."""
+    n_functions = code_arities.size
+    n_choices = n_features + (1 if has_constants else 0)
+    codes = np.empty(64, np.int32)
+    constants = np.empty(64, np.float64)
+    pending = np.empty(64, np.int64)  # levels of nodes still to generate, depth-first
+    pending[0] = 1
+    n_pending, size = 1, 0
+    while n_pending:
+        n_pending -= 1
+        level = pending[n_pending]
+        if size == codes.size:
+            codes, constants = _grown(codes, size), _grown(constants, size)
+        constant = 0.0
+        if level <= binary_top_levels and depth > binary_top_levels and binary.size:
+            code = binary[rng.integers(0, binary.size)]  # rng.choice(binary)'s draw
+        elif level < depth and (full or rng.random() < p_function):
+            code = rng.integers(0, n_functions)
+        else:
+            choice = rng.integers(0, n_choices)  # init.random_terminal
+            if choice < n_features:
+                code = -2 - choice
+            else:
+                code = -1
+                constant = rng.uniform(constant_low, constant_high)
+        codes[size] = code
+        constants[size] = constant
+        size += 1
+        if code >= 0:
+            for _ in range(code_arities[code]):
+                if n_pending == pending.size:
+                    pending = _grown(pending, n_pending)
+                pending[n_pending] = level + 1
+                n_pending += 1
+    return codes[:size].copy(), constants[:size].copy()

@@ -15,10 +15,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .init import TerminalSpec
+from .primitives import FunctionSet
 from .program import Program
 from .variation import MAX_RETRIES, P_FUNCTION_NODE
 
-__all__ = ["CompiledCrossovers"]
+__all__ = ["CompiledCrossovers", "random_tree_arrays"]
 
 
 @functools.cache
@@ -86,3 +88,15 @@ class CompiledCrossovers:
         begin, end = self._out_offsets[k], self._out_offsets[k + 1]
         return Program(self._out_codes[begin:end], self._out_constants[begin:end],
                        self._function_set, validate=False)
+
+
+def random_tree_arrays(rng: np.random.Generator, depth: int, full: bool, binary: np.ndarray,
+                       function_set: FunctionSet, terminals: TerminalSpec, p_function: float,
+                       binary_top_levels: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(codes, constants)`` of :func:`~skgp_ehsi.gp.init.random_tree`'s tree, drawn by numba
+    from ``rng`` in the same order."""
+    low, high = terminals.const_range or (0.0, 0.0)
+    return _kernels().random_tree(
+        rng, int(depth), bool(full), binary.astype(np.int64), function_set.arities,
+        int(terminals.n_features), float(low), float(high), terminals.const_range is not None,
+        float(p_function), int(binary_top_levels))

@@ -235,6 +235,7 @@ def _initial_state(
     programs = initial_population(
         rng, config.population_size, config.init_depth, config.function_set,
         config.terminals, config.require_all_features, seeds, config.max_depth,
+        compiled=config.engine == "compiled",
     )
     n = len(programs)
     return RunState(

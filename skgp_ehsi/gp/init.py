@@ -46,17 +46,27 @@ def random_tree(
     function_set: FunctionSet,
     terminals: TerminalSpec,
     binary_top_levels: int = BINARY_TOP_LEVELS,
+    *,
+    compiled: bool = False,
 ) -> Program:
     """A random program of at most ``depth`` levels (exactly ``depth`` for ``method='full'``).
 
     The top ``binary_top_levels`` levels are binary functions when the tree is deep enough
-    and the function set has binary functions.
+    and the function set has binary functions. ``compiled`` draws the same tree in one numba
+    call (:mod:`~skgp_ehsi.gp.compiled_variation`; numba must be installed).
     """
     if depth < 1:
         raise ValueError(f"depth must be >= 1, got {depth}.")
     binary = function_set.codes_of_arity(2)
     n_functions = len(function_set)
     p_function = n_functions / (n_functions + terminals.n_choices)
+    if compiled:
+        from .compiled_variation import random_tree_arrays
+
+        codes, constants = random_tree_arrays(rng, depth, method == "full", binary,
+                                              function_set, terminals, p_function,
+                                              binary_top_levels)
+        return Program(codes, constants, function_set, validate=False)
     codes: list[int] = []
     constants: list[float] = []
     pending = [1]  # levels of nodes still to generate, depth-first
@@ -136,8 +146,11 @@ def initial_population(
     require_all_features: bool = True,
     seeds: Sequence[Program] = (),
     max_depth: int | None = None,
+    *,
+    compiled: bool = False,
 ) -> list[Program]:
-    """Generation 0: the ``seeds`` first, then ramped half-and-half random trees.
+    """Generation 0: the ``seeds`` first, then ramped half-and-half random trees
+    (``compiled``: drawn by numba, the same trees).
 
     With more inputs than a tree of ``depth_range[1]`` levels has leaves, the all-inputs rule
     makes the tree as deep as it must be (up to ``max_depth``) with binary functions only.
@@ -155,14 +168,14 @@ def initial_population(
         depth = int(rng.integers(low, high + 1))
         method = "grow" if index % 2 == 0 else "full"
         index += 1
-        program = random_tree(rng, depth, method, function_set, terminals)
+        program = random_tree(rng, depth, method, function_set, terminals, compiled=compiled)
         for _ in range(MAX_FEATURE_REPAIRS):
             # 'grow' may stop above the drawn depth; the lower bound is a promise, so redraw.
             if program.depth >= low:
                 break
-            program = random_tree(rng, depth, method, function_set, terminals)
+            program = random_tree(rng, depth, method, function_set, terminals, compiled=compiled)
         else:
-            program = random_tree(rng, depth, "full", function_set, terminals)
+            program = random_tree(rng, depth, "full", function_set, terminals, compiled=compiled)
         if require_all_features and terminals.n_features:
             program = _with_all_features(
                 rng, program, depth, high, max_depth or high, function_set, terminals

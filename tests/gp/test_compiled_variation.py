@@ -87,3 +87,34 @@ def test_a_refused_crossover_returns_the_parent_itself():
     new = _breed(state, _config("compiled", population_size=20, max_size=1, p_crossover=1.0,
                                 p_subtree_mutation=0.0))
     assert new.size == 0 and all(p is deep for p in state.programs)
+
+
+@pytest.mark.parametrize(("names", "const_range", "n_features", "depths", "all_features"), [
+    (["add", "sub", "mul", "div", "neg", "tanh", "sin"], (-1.0, 1.0), 3, (3, 10), True),
+    (["add", "mul", "tanh"], None, 5, (2, 6), True),  # no constants; repairs for 5 inputs
+    (["tanh", "sin", "neg"], (-5.0, 2.0), 1, (1, 7), False),  # unary only: no binary top
+    (["add", "sub"], (0.0, 1.0), 12, (3, 4), True),  # more inputs than leaves: deeper trees
+])
+@pytest.mark.parametrize("seed", range(3))
+def test_compiled_initial_population_is_the_numpy_one(seed, names, const_range, n_features,
+                                                      depths, all_features):
+    function_set = FunctionSet.from_names(names)
+    terminals = TerminalSpec(n_features, const_range)
+    populations = []
+    for compiled in (False, True):
+        rng = np.random.default_rng(seed)
+        populations.append((initial_population(rng, 60, depths, function_set, terminals,
+                                               all_features, max_depth=20, compiled=compiled),
+                            rng.random()))
+    (numpy_programs, numpy_next), (compiled_programs, compiled_next) = populations
+    assert [p.key() for p in numpy_programs] == [p.key() for p in compiled_programs]
+    assert numpy_next == compiled_next
+
+
+def test_a_compiled_random_tree_is_valid_and_within_its_depth():
+    rng = np.random.default_rng(11)
+    for depth in range(1, 12):
+        for method in ("grow", "full"):
+            tree = random_tree(rng, depth, method, FS, TERMINALS, compiled=True)
+            Program(tree.codes, tree.constants, FS)  # validates the encoding
+            assert tree.depth == depth if method == "full" else tree.depth <= depth
