@@ -11,9 +11,10 @@ Two measurements, both on one core (BLAS at one thread, ``n_jobs=1``), CPU secon
 - fits: ``GPRegressor`` at the throughput family's settings (population 500, 30 generations,
   2,000 samples, add/sub/mul/div/tanh, ``const_optimization_share=0``) on two targets over
   ``random_state`` 0-4 with each engine: CPU seconds and test R² per seed (the engines evolve
-  different models from the same seed, since their ``tanh`` differs in the last bit); and, in
-  the same run, pyoperon (its defaults: no local search) and gplearn at the same population,
-  generations and library, with the ratios of the median CPU times.
+  different models from the same seed, since their ``tanh`` differs in the last bit), and
+  again with ``GPRegressor``'s defaults (constant fitting on); and, in the same run, pyoperon
+  (its defaults: no local search) and gplearn at the same population, generations and
+  library, with the ratios of the median CPU times.
 
 Usage::
 
@@ -92,6 +93,11 @@ def scoring(repeats: int = 5) -> list[dict]:
 PEERS = ("pyoperon", "gplearn")
 
 
+#: GPRegressor's two settings: the throughput family's (no local search, as pyoperon's
+#: defaults) and its defaults (constant fitting of the best 10 % of each generation).
+SETTINGS = {"no constant fitting": {"const_optimization_share": 0.0}, "defaults": {}}
+
+
 def fits(seeds=range(5)) -> list[dict]:
     from skgp_ehsi import GPRegressor
 
@@ -102,37 +108,45 @@ def fits(seeds=range(5)) -> list[dict]:
     rows = []
     for name, target in TARGETS.items():
         y, y_test = target(X), target(X_test)
-        for engine in ENGINES:
-            for seed in seeds:
-                model = GPRegressor(population_size=500, generations=30, n_jobs=1,
-                                    function_set=FUNCTIONS, const_optimization_share=0.0,
-                                    random_state=seed, engine=engine)
-                started = time.process_time()
-                model.fit(X, y)
-                rows.append({"target": name, "engine": engine, "seed": seed,
-                             "cpu_s": time.process_time() - started,
-                             "test_r2": model.score(X_test, y_test),
-                             "size": model.program_.size})
+        for settings, options in SETTINGS.items():
+            for engine in ENGINES:
+                for seed in seeds:
+                    model = GPRegressor(population_size=500, generations=30, n_jobs=1,
+                                        function_set=FUNCTIONS, random_state=seed,
+                                        engine=engine, **options)
+                    started = time.process_time()
+                    model.fit(X, y)
+                    rows.append({"target": name, "settings": settings, "engine": engine,
+                                 "seed": seed, "cpu_s": time.process_time() - started,
+                                 "test_r2": model.score(X_test, y_test),
+                                 "size": model.program_.size})
         for peer in (p for p in PEERS if available[p]):
             for seed in seeds:
                 fitted = tools.fit(peer, X, y, population=500, generations=30,
                                    functions=FUNCTIONS, seed=seed)
-                rows.append({"target": name, "engine": peer, "seed": seed,
-                             "cpu_s": fitted.cpu_seconds,
+                rows.append({"target": name, "settings": "defaults", "engine": peer,
+                             "seed": seed, "cpu_s": fitted.cpu_seconds,
                              "test_r2": float(r2_score(y_test, fitted.predict(X_test))),
                              "size": fitted.size})
     return rows
 
 
 def ratios(fit_rows: pd.DataFrame) -> pd.DataFrame:
-    """Each engine's median fit CPU time over each peer's, per target (same seeds, one run)."""
-    medians = fit_rows.groupby(["target", "engine"])["cpu_s"].median().unstack()
+    """Each engine's median fit CPU time over each peer's (at its defaults), per target and
+    settings (same seeds, one run), and the medians of test R²."""
+    medians = fit_rows.groupby(["target", "settings", "engine"])[["cpu_s", "test_r2"]].median()
     table = []
-    for target, row in medians.iterrows():
-        for engine in ENGINES:
-            table.append({"target": target, "engine": engine, **{
-                f"cpu / {peer}": round(row[engine] / row[peer], 3)
-                for peer in PEERS if peer in row and np.isfinite(row[peer])}})
+    for (target, settings, engine), row in medians.iterrows():
+        if engine not in ENGINES:
+            continue
+        entry = {"target": target, "settings": settings, "engine": engine,
+                 "test_r2": round(row["test_r2"], 5)}
+        for peer in PEERS:
+            if (target, "defaults", peer) in medians.index:
+                peer_row = medians.loc[(target, "defaults", peer)]
+                entry[f"cpu / {peer}"] = round(row["cpu_s"] / peer_row["cpu_s"], 3)
+                entry[f"{peer} test_r2"] = round(peer_row["test_r2"], 5)
+        table.append(entry)
     return pd.DataFrame(table)
 
 
@@ -211,7 +225,7 @@ def main(argv=None) -> None:
     score_rows = pd.DataFrame(scoring(1 if args.quick else 5))
     fit_rows = pd.DataFrame(fits(range(1) if args.quick else range(5)))
     identifier_rows = pd.DataFrame(identifier_fits(range(1) if args.quick else range(3)))
-    summary = fit_rows.groupby(["target", "engine"]).agg(
+    summary = fit_rows.groupby(["target", "settings", "engine"]).agg(
         cpu_s_median=("cpu_s", "median"), cpu_s_min=("cpu_s", "min"),
         cpu_s_max=("cpu_s", "max"), test_r2_median=("test_r2", "median"),
         test_r2_min=("test_r2", "min")).reset_index()
@@ -230,8 +244,9 @@ def main(argv=None) -> None:
         md_table(score_rows), "",
         "## Fits, seeds 0-4: median and range", "", md_table(summary), "",
         "## Fit CPU time against the peers (ratio of medians)", "",
-        "The issue-15 target: compiled at most 0.5 of pyoperon's and 1/20 (0.05) of "
-        "gplearn's, on every target.", "", md_table(ratios(fit_rows)), "",
+        "Issue 15's targets: without constant fitting, compiled at most 0.5 of pyoperon's and "
+        "1/20 (0.05) of gplearn's CPU time on every target; with the defaults, at most 2 times "
+        "pyoperon's, at a higher test R².", "", md_table(ratios(fit_rows)), "",
         "## Fits, per seed", "", md_table(fit_rows), "",
         "## GPSystemIdentifier on the bundled actuator (IDENTIFIER: population 150, 25 "
         "generations, multiple shooting; the rest at the defaults), seeds 0-2",

@@ -447,6 +447,9 @@ engine, random_state, verbose
             blocked_cv_folds(per_output[0], self.max_lag_)  # refuse short records before evolving
         layout = self._layout()
         all_names = self._regressor_names()
+        # Constants are fitted on the numpy tape on either engine: the compiled tape is as good
+        # over 60 seeds (benchmarks/constant_fit.md) but fails the suite's simulation-error
+        # claim on the seeds that claim names (docs/system_identification.md).
         config = build_config(self.get_params(deep=False), layout.n_features)
         seeds = check_random_state(self.random_state).randint(2**31 - 1, size=self.n_outputs_)
         scale = max(float(np.max(np.abs(np.concatenate(records.outputs)))), 1.0)

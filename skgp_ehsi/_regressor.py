@@ -327,7 +327,7 @@ class GPRegressor(RegressorMixin, BaseEstimator):
     def _fit_data(self, X: np.ndarray, y: np.ndarray, sample_weight: np.ndarray) -> None:
         names = expression_names(getattr(self, "feature_names_in_", None), X.shape[1])
         params = self.get_params(deep=False)
-        config = build_config(params, X.shape[1])
+        config = build_config(params, X.shape[1], compiled_constant_fit=True)
         check_error_is_finite(config.fitness, y, sample_weight)
         seeds = parse_seed_programs(
             self.seed_programs, names, config.function_set, config.max_depth, config.max_size

@@ -94,3 +94,19 @@ def held_out_score_of():
         return HeldOutScore(rms, np.array([mse - standard_error, mse + standard_error]))
 
     return make
+
+
+@pytest.fixture
+def constant_fit_engines(monkeypatch):
+    """The set of tapes ("numpy", "compiled") that constant fits run on during the test."""
+    import skgp_ehsi.gp.parallel as parallel
+
+    engines = set()
+    fit = parallel.optimize_constants
+
+    def recording(*args):
+        engines.add(args[-1])
+        return fit(*args)
+
+    monkeypatch.setattr(parallel, "optimize_constants", recording)
+    return engines

@@ -348,3 +348,12 @@ def test_a_continuous_time_model_with_a_speed_recovers_a_mass_spring_damper():
     # about (0.02 |lambda|)^5 / 120 = 8e-8), the static gain 4e-9 to 1e-8 from 0.4.
     assert max(errors["derivative"]) < 1e-4, errors
     assert max(errors["derivative"]) < min(errors["increment"]) / 100, errors
+
+
+@pytest.mark.needs_numba
+def test_constants_are_fitted_on_the_numpy_tape_on_either_engine(constant_fit_engines):
+    u = np.random.default_rng(0).uniform(-1, 1, (80, 1))
+    y = np.convolve(u[:, 0], [0.0, 0.5, 0.3])[:80]
+    GPSystemIdentifier(population_size=30, generations=3, engine="compiled", random_state=0,
+                       n_jobs=1).fit(u, y)
+    assert constant_fit_engines == {"numpy"}

@@ -307,3 +307,12 @@ def test_the_reported_program_is_pruned_within_its_error_budget(seed, max_terms)
     selected_sse = np.sum((y - evaluate(selected, feature_rows(X))) ** 2)
     assert reported_sse <= selected_sse * 1.01 * y.size ** (2 / y.size) * (1 + 1e-12)
     assert model.program_.size <= selected.size
+
+
+@pytest.mark.needs_numba
+@pytest.mark.parametrize("engine", ["numpy", "compiled"])
+def test_constants_are_fitted_on_the_tape_of_the_engine(constant_fit_engines, engine):
+    X = np.random.default_rng(0).uniform(-1, 1, (60, 2))
+    GPRegressor(population_size=30, generations=3, engine=engine, random_state=0,
+                const_optimization_share=0.5).fit(X, X[:, 0] * 0.3 + X[:, 1])
+    assert constant_fit_engines == {engine}

@@ -170,8 +170,14 @@ def _check_max_size_admits_initial_trees(params, low, function_set) -> None:
         )
 
 
-def build_config(params: dict, n_features: int) -> EvolutionConfig:
-    """The engine's configuration from validated estimator parameters."""
+def build_config(params: dict, n_features: int, *,
+                 compiled_constant_fit: bool = False) -> EvolutionConfig:
+    """The engine's configuration from validated estimator parameters.
+
+    ``compiled_constant_fit``: on the compiled engine, fit constants with the compiled tape
+    too (:class:`~skgp_ehsi.gp.compiled.CompiledTape`); otherwise the numpy tape fits them on
+    either engine.
+    """
     function_set = FunctionSet.from_names(params["function_set"])
     low, high = _int_pair(params["init_depth"], "init_depth")
     if not 1 <= low <= high <= params["max_depth"]:
@@ -209,6 +215,7 @@ def build_config(params: dict, n_features: int) -> EvolutionConfig:
         )
     metric = params["metric"]
     fitness = BUILTIN_METRICS[metric] if isinstance(metric, str) else metric
+    engine = resolved_engine(params["engine"])
     return EvolutionConfig(
         function_set=function_set,
         n_features=n_features,
@@ -237,7 +244,8 @@ def build_config(params: dict, n_features: int) -> EvolutionConfig:
         fitness_threshold=params["fitness_threshold"],
         n_iter_no_change=params["n_iter_no_change"],
         tol=params["tol"],
-        engine=resolved_engine(params["engine"]),
+        engine=engine,
+        constant_fit_engine=engine if compiled_constant_fit else "numpy",
     )
 
 

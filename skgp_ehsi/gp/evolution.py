@@ -62,6 +62,7 @@ class EvolutionConfig:
     singularity_check: bool = True
     engine: str = "numpy"  # "numpy" or "compiled" (gp.compiled, for one-step scoring)
     max_terms: int = 1  # above 1: linear-in-parameters models over that many terms (gp.terms)
+    constant_fit_engine: str = "numpy"  # the tape that fits constants (gp.parallel.ScoreSettings)
 
     @property
     def terminals(self) -> TerminalSpec:
@@ -71,7 +72,7 @@ class EvolutionConfig:
     def score_settings(self) -> ScoreSettings:
         return ScoreSettings(
             self.fitness, self.linear_scaling, self.constant_optimization_max_nfev, self.engine,
-            self.max_terms,
+            self.max_terms, self.constant_fit_engine,
         )
 
 

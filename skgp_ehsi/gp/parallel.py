@@ -61,6 +61,9 @@ class ScoreSettings:
     # Above 1, programs are linear in their parameters over up to this many terms (gp.terms):
     # scoring returns each program rewritten with its least-squares weights.
     max_terms: int = 1
+    # Which tape fits constants (gp.constants.optimize_constants): "numpy", or "compiled"
+    # (gp.compiled.CompiledTape; programs with a custom primitive stay on numpy's).
+    constant_fit_engine: str = "numpy"
 
 
 def refit_constants(
@@ -69,12 +72,9 @@ def refit_constants(
     """``program`` with its constants fitted one step ahead from scaling ``start``; None if
     the fit failed (the caller scores it as invalid)."""
     intercept, slope = start
-    # The numpy tape on either engine. The compiled one (gp.compiled.CompiledTape) is as good
-    # over 60 seeds (benchmarks/constant_fit.py), but its draw of the suite's seeds misses the
-    # simulation-error claim of tests/test_identifier.py (docs/system_identification.md).
     fitted = optimize_constants(
         program, data.rows, data.y, data.sample_weight, intercept, slope,
-        settings.linear_scaling, settings.max_nfev,
+        settings.linear_scaling, settings.max_nfev, settings.constant_fit_engine,
     )
     return None if fitted is None else fitted[0]
 

@@ -3,18 +3,31 @@ import pandas as pd
 from benchmarks.engines import ratios
 
 
+def _rows(cpus_by_engine, settings="no constant fitting"):
+    return [{"target": "t", "settings": "defaults" if engine in ("pyoperon", "gplearn")
+             else settings, "engine": engine, "seed": seed, "cpu_s": cpu, "test_r2": 0.9}
+            for engine, cpus in cpus_by_engine.items() for seed, cpu in enumerate(cpus)]
+
+
 def test_ratios_divide_each_engines_median_by_each_peers():
-    rows = [{"target": "t", "engine": engine, "seed": seed, "cpu_s": cpu}
-            for engine, cpus in (("numpy", (2.0, 4.0, 3.0)), ("compiled", (1.0, 1.0, 5.0)),
-                                 ("pyoperon", (0.5, 0.5, 0.5)), ("gplearn", (10.0, 20.0, 30.0)))
-            for seed, cpu in enumerate(cpus)]
+    rows = _rows({"numpy": (2.0, 4.0, 3.0), "compiled": (1.0, 1.0, 5.0),
+                  "pyoperon": (0.5, 0.5, 0.5), "gplearn": (10.0, 20.0, 30.0)})
     table = ratios(pd.DataFrame(rows)).set_index("engine")
     assert table.loc["numpy", "cpu / pyoperon"] == 6.0
     assert table.loc["compiled", "cpu / pyoperon"] == 2.0
     assert table.loc["compiled", "cpu / gplearn"] == 0.05
+    assert set(table.index) == {"numpy", "compiled"}  # the peers are the denominators
+
+
+def test_each_settings_is_compared_with_the_peers_defaults():
+    rows = (_rows({"compiled": (1.0,), "pyoperon": (0.5,)})
+            + _rows({"compiled": (3.0,)}, settings="defaults"))
+    table = ratios(pd.DataFrame(rows)).set_index("settings")
+    assert table.loc["no constant fitting", "cpu / pyoperon"] == 2.0
+    assert table.loc["defaults", "cpu / pyoperon"] == 6.0
 
 
 def test_a_missing_peer_gives_no_column():
-    rows = [{"target": "t", "engine": e, "seed": 0, "cpu_s": 1.0}
-            for e in ("numpy", "compiled", "pyoperon")]
-    assert list(ratios(pd.DataFrame(rows)).columns) == ["target", "engine", "cpu / pyoperon"]
+    table = ratios(pd.DataFrame(_rows({"numpy": (1.0,), "compiled": (1.0,),
+                                       "pyoperon": (1.0,)})))
+    assert not any("gplearn" in column for column in table.columns)
