@@ -1,11 +1,14 @@
-"""Compiled breeding: a generation's crossovers in one numba call (the ``fast`` extra).
+"""Compiled breeding: a generation's crossovers in one numba call, and random trees (the
+``fast`` extra).
 
-Subtree crossover is nine in ten of a generation's children, and in Python it costs about as
+Subtree crossover is nine in ten of a generation's children, and in Python it cost about as
 much as scoring them on the compiled engine. :class:`CompiledCrossovers` makes them over the
 population's flat arrays instead, drawing from the run's generator exactly as
 :func:`~skgp_ehsi.gp.variation.crossover` does: the children, and so the models, are the same
 as the numpy engine's, to the bit. The rarer mutations stay in Python; the caller makes them
 in their turn, between the compiled stretches, so the draws keep their order.
+:func:`random_tree_arrays` does the same for :func:`~skgp_ehsi.gp.init.random_tree`, which
+draws generation 0.
 """
 
 from __future__ import annotations
