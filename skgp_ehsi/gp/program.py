@@ -45,7 +45,7 @@ class Program:
 
     __slots__ = (
         "_arities", "_arity_list", "_depth", "_depth_list", "_depths", "_functions", "_hash",
-        "_terminals", "codes", "constants", "function_set",
+        "_key", "_terminals", "codes", "constants", "function_set",
     )
 
     def __init__(self, codes, constants, function_set: FunctionSet, *, validate: bool = True):
@@ -74,6 +74,7 @@ class Program:
         self._terminals: np.ndarray | None = None
         self._depth: int | None = None
         self._hash: int | None = None
+        self._key: tuple[bytes, bytes] | None = None
 
     # -- structure ---------------------------------------------------------------------------
     @property
@@ -244,12 +245,16 @@ class Program:
 
     # -- identity: used for fitness caching and de-duplication ---------------------------------
     def key(self) -> tuple[bytes, bytes]:
-        return self.codes.tobytes(), self.constants.tobytes()
+        # Kept: the fitness caches compare programs by key many times per generation.
+        if self._key is None:
+            self._key = (self.codes.tobytes(), self.constants.tobytes())
+        return self._key
 
     def __eq__(self, other) -> bool:
         return (
             isinstance(other, Program)
-            and self.function_set == other.function_set
+            and (self.function_set is other.function_set
+                 or self.function_set == other.function_set)
             and self.key() == other.key()
         )
 
