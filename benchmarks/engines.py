@@ -105,6 +105,9 @@ def fits(seeds=range(5)) -> list[dict]:
 
     available = tools.available()
     X, X_test = _data(2000, 0), _data(2000, 1)
+    for engine in ENGINES:  # numba compiles (or loads) every kernel a fit uses, untimed
+        GPRegressor(population_size=20, generations=2, engine=engine,
+                    const_optimization_share=0.5).fit(X[:100], X[:100, 0] * X[:100, 1])
     rows = []
     for name, target in TARGETS.items():
         y, y_test = target(X), target(X_test)
