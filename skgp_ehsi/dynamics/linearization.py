@@ -32,7 +32,7 @@ from ..gp.program import CONSTANT, Program
 from ..gp.simulation import SimulationLayout, filtered_derivatives, runge_kutta_step
 
 __all__ = ["Linearization", "equilibria", "linearize", "operating_point",
-           "state_and_input_names", "state_update"]
+           "state_and_input_names", "state_layout", "state_update"]
 
 _GRID_POINTS = 4001
 
@@ -167,7 +167,7 @@ class Linearization:
                           inputs=self.input_names, outputs=["y"])
 
 
-def _state_layout(layout: SimulationLayout):
+def state_layout(layout: SimulationLayout):
     """Regressor row of each state and input: the output, its derivatives, the output lags and
     the input lags are states; the current inputs are inputs."""
     n_derivatives, m = layout.n_derivatives, layout.n_inputs
@@ -182,7 +182,7 @@ def _state_layout(layout: SimulationLayout):
 def state_and_input_names(layout: SimulationLayout,
                           regressor_names: Sequence[str]) -> tuple[list[str], list[str]]:
     """Names of the states and inputs of :func:`linearize` and :func:`state_update`."""
-    state_rows, input_rows = _state_layout(layout)
+    state_rows, input_rows = state_layout(layout)
     return [regressor_names[r] for r in state_rows], [regressor_names[r] for r in input_rows]
 
 
@@ -191,7 +191,7 @@ def _regressors(layout: SimulationLayout, output: np.ndarray, inputs: np.ndarray
     rows = np.zeros((layout.n_features, output.size))  # derivatives 0: at rest
     rows[0] = output
     rows[layout.lag_slot:layout.lag_slot + layout.output_lags] = output
-    for i, row in enumerate(_state_layout(layout)[1]):
+    for i, row in enumerate(state_layout(layout)[1]):
         rows[row] = inputs[i]
         first = layout.lag_slot + layout.output_lags + i * layout.input_lags
         rows[first:first + layout.input_lags] = inputs[i]
@@ -309,7 +309,7 @@ def linearize(
     if not np.all(np.isfinite(step)):
         raise ValueError(f"The model's derivatives at output {output:g} and inputs "
                          f"{inputs.tolist()} are not finite, so it has no linearisation there.")
-    state_rows, input_rows = _state_layout(layout)
+    state_rows, input_rows = state_layout(layout)
     n, m = len(state_rows), layout.n_inputs
     A, B = np.zeros((n, n)), np.zeros((n, m))
     # The output's step: y+ = y + f (increment), f (next output), or for a continuous-time
@@ -383,7 +383,7 @@ def state_update(program: Program, layout: SimulationLayout, state: np.ndarray,
     ``Linearization.state_names``; it is not modified. A continuous-time model takes one
     Runge-Kutta step of the output and its derivatives, with the inputs and lags held.
     """
-    state_rows, input_rows = _state_layout(layout)
+    state_rows, input_rows = state_layout(layout)
     state = np.asarray(state, dtype=float)
     row = np.zeros((layout.n_features, 1))
     row[state_rows, 0] = state

@@ -4,12 +4,12 @@ input names, and clear errors."""
 
 import ctypes
 import re
-import shutil
 import subprocess
 
 import numpy as np
 import pandas as pd
 import pytest
+from _c_compiler import compile_c
 from _export_programs import ALL_BUILTINS, MIXED, PRIMITIVE_PROGRAMS
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
@@ -28,20 +28,6 @@ def _close(actual, expected, rtol=1e-12):
     np.testing.assert_array_equal(actual[~finite], expected[~finite])
     scale = max(1.0, float(np.abs(expected[finite]).max(initial=0.0)))
     np.testing.assert_allclose(actual[finite], expected[finite], rtol=rtol, atol=rtol * scale)
-
-
-def _compile(tmp_path, source):
-    compiler = shutil.which("cc") or shutil.which("gcc")
-    assert compiler is not None, "a C compiler (cc) is needed for the C export tests"
-    src = tmp_path / "model.c"
-    src.write_text(source)
-    lib = tmp_path / "model.so"
-    flags = ["-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic", "-Werror",
-             "-ffp-contract=off", "-fPIC", "-shared"]
-    done = subprocess.run([compiler, *flags, str(src), "-o", str(lib), "-lm"],
-                          capture_output=True, text=True, check=False)
-    assert done.returncode == 0, done.stderr
-    return ctypes.CDLL(str(lib))
 
 
 def _c_batch(lib, name, X):
@@ -79,7 +65,7 @@ def test_c_export_compiles_and_predicts_as_predict(tmp_path, fitted, edge_data, 
                "double call_static(const double *x) { return fitted_static(x); }"]
     sources += [to_c(p, name, feature_names=["x0", "x1", "x2"], batch=True)
                 for name, p in programs.items()]
-    lib = _compile(tmp_path, "\n".join(sources))
+    lib = compile_c(tmp_path, "\n".join(sources))
 
     X_edge = edge_data
     with np.errstate(all="ignore"):

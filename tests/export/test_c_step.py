@@ -1,0 +1,99 @@
+import ctypes
+import warnings
+
+import numpy as np
+import pytest
+from _c_compiler import compile_c
+
+from skgp_ehsi import GPRegressor, GPSystemIdentifier
+from skgp_ehsi.export import to_c_step
+
+
+def _plant(n=300, seed=0):
+    """A damped second-order plant with a saturating input: speed and lags matter."""
+    rng = np.random.default_rng(seed)
+    u = np.repeat(rng.uniform(-1, 1, n // 10), 10)
+    y, v = np.zeros(n), 0.0
+    for k in range(1, n):
+        v = 0.8 * v + 0.05 * np.tanh(2 * u[k - 1]) - 0.02 * y[k - 1]
+        y[k] = y[k - 1] + v
+    return u[:, None], y
+
+
+def _fit(**settings):
+    u, y = _plant()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return GPSystemIdentifier(population_size=40, generations=4, random_state=1, n_jobs=1,
+                                  **settings).fit(u, y)
+
+
+def _c_step(tmp_path, model, name="plant_step"):
+    lib = compile_c(tmp_path, to_c_step(model, name))
+    function = getattr(lib, name)
+    function.restype = None
+    function.argtypes = [ctypes.c_void_p] * 3
+
+    def step(state, u):
+        state = np.ascontiguousarray(state, dtype=np.float64)
+        u = np.ascontiguousarray(np.atleast_1d(u), dtype=np.float64)
+        following = np.empty_like(state)
+        function(state.ctypes.data, u.ctypes.data, following.ctypes.data)
+        return following
+
+    return step
+
+
+def _states(model, n, seed):
+    n_states = model.linearize(0.1, y=0.0).A.shape[0]
+    return np.random.default_rng(seed).normal(0, 0.5, (n, n_states))
+
+
+# Without tanh, exp, log, sin or cos the C step must be state_update to the bit; with tanh
+# (from libm), within a few ulp.
+@pytest.mark.parametrize(("settings", "rtol"), [
+    ({"function_set": ("add", "sub", "mul", "div"), "output_lags": 2, "input_lags": 2}, 0.0),
+    ({"function_set": ("add", "sub", "mul", "tanh"), "acceleration": True}, 1e-13),
+    ({"function_set": ("add", "sub", "mul", "div"), "target": "output", "output_lags": 1,
+      "speed": None}, 0.0),
+    ({"function_set": ("add", "sub", "mul", "div"), "target": "derivative"}, 0.0),
+    ({"function_set": ("add", "sub", "mul", "tanh"), "target": "derivative",
+      "input_lags": 1}, 1e-13),
+])
+def test_the_c_step_is_state_update(tmp_path, settings, rtol):
+    model = _fit(**settings)
+    step = _c_step(tmp_path, model)
+    inputs = np.random.default_rng(5).uniform(-1, 1, 50)
+    for state, u in zip(_states(model, 50, 4), inputs, strict=True):
+        np.testing.assert_allclose(step(state, u), model.state_update(state, u), rtol=rtol,
+                                   atol=0.0)
+    # A free run of 200 steps from the same start stays on the same trajectory.
+    python_state = c_state = _states(model, 1, 9)[0]
+    for u in np.sin(np.arange(200) / 7.0):
+        python_state, c_state = model.state_update(python_state, u), step(c_state, u)
+    np.testing.assert_allclose(c_state, python_state, rtol=max(rtol, 0.0) * 1e3, atol=0.0)
+
+
+def test_the_header_names_the_states_and_the_sizes(tmp_path):
+    model = _fit(function_set=("add", "sub", "mul"), output_lags=1, input_lags=2)
+    source = to_c_step(model, "arm")
+    names = model.linearize(0.1, y=0.0).state_names
+    for i, name in enumerate(names):
+        assert f"state[{i}]  {name}" in source
+    assert f"#define ARM_N_STATES {len(names)}" in source
+    assert "#define ARM_N_INPUTS 1" in source
+    comment = " ".join(line.lstrip(" *").strip() for line in source.split("*/")[0].splitlines())
+    assert f"f = {model.expressions_[0]}" in comment  # wrapped at 92 columns in the source
+
+
+def test_bad_arguments_are_named():
+    model = _fit(function_set=("add", "sub", "mul"))
+    with pytest.raises(ValueError, match="C identifier"):
+        to_c_step(model, "2fast")
+    with pytest.raises(ValueError, match="output must be in"):
+        to_c_step(model, output=1)
+    regressor = GPRegressor(population_size=10, generations=1).fit(np.ones((10, 1)), np.ones(10))
+    with pytest.raises(TypeError, match="GPSystemIdentifier"):
+        to_c_step(regressor)
+    with pytest.raises(TypeError, match="GPSystemIdentifier"):
+        to_c_step(GPSystemIdentifier())
