@@ -22,6 +22,7 @@ from ..dynamics.linearization import (
     state_update,
 )
 from ..dynamics.steps import find_steps
+from ..export._c_step import c_step_source
 from .records import read_records
 
 __all__ = ["LinearModelsMixin"]
@@ -112,6 +113,60 @@ class LinearModelsMixin:
             lambda t, x, u, params: state_update(program, layout, x, u),
             lambda t, x, u, params: x[:1], dt=self.sampling_period_,
             states=states, inputs=inputs, outputs=["y"])
+
+    def to_c_step(self, function_name="skgp_step", *, output=0, static=False) -> str:
+        """The whole model of output ``output`` as one C99 step function, for a controller or
+        a hardware-in-the-loop rig.
+
+        ``void <function_name>(const double *state, const double *u, double *next)`` computes
+        the next state from the state and the current input(s), as :meth:`state_update`
+        does: the regressors are read from the state and the inputs, the one-step model ``f``
+        (the equation of ``expressions_``) gives the output's increment, the next output or,
+        with ``target="derivative"``, the time derivative of its highest state integrated by
+        one Runge-Kutta step; the derivative states follow by the speed filter of the training
+        records and the lags shift by one sample. The output is ``state[0]``;
+        ``<FUNCTION_NAME>_N_STATES`` and ``_N_INPUTS`` give the sizes, and the header comment
+        names every state (``Linearization.state_names``). ``next`` must not overlap
+        ``state``.
+
+        As for :func:`skgp_ehsi.export.to_c`: ``<math.h>`` only (link with ``-lm``), 64-bit
+        ``double``, the engine's protected operators, and no ``-ffast-math``. Built with
+        ``-ffp-contract=off`` (no fused multiply-adds), its sums, products and quotients are
+        :meth:`state_update`'s to the bit; ``tanh``, ``exp``, ``log``, ``sin`` and ``cos`` come
+        from the target's ``libm``. Unlike :meth:`predict` it does not stop a run that leaves
+        the range of the training data: a controller should check the output it reads.
+
+        Parameters
+        ----------
+        function_name : str, default="skgp_step"
+            Name of the C function, a C identifier; the one-step model is
+            ``<function_name>_f(const double *x)`` of the regressors.
+        output : int, default=0
+        static : bool, default=False
+            Declare the step ``static inline`` so that the code can live in a header.
+
+        Returns
+        -------
+        source : str
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from skgp_ehsi import GPSystemIdentifier
+        >>> u = np.random.default_rng(0).uniform(-1, 1, (80, 1))
+        >>> y = np.convolve(u[:, 0], [0.0, 0.5, 0.3])[:80]
+        >>> model = GPSystemIdentifier(population_size=30, generations=3, random_state=0,
+        ...                            n_jobs=1).fit(u, y)
+        >>> source = model.to_c_step("plant_step")
+        >>> "void plant_step(const double *state, const double *u, double *next)" in source
+        True
+        """
+        check_is_fitted(self)
+        if not 0 <= output < len(self.programs_):
+            raise ValueError(f"output must be in [0, {len(self.programs_)}), got {output!r}.")
+        return c_step_source(self.programs_[output], self._layout(),
+                             self.feature_names_[output], self.expressions_[output],
+                             function_name, static)
 
     def step_responses(self, X, y=None, *, input=0, output=0, min_size=0.1,
                        min_hold=10) -> pd.DataFrame:

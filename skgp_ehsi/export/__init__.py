@@ -7,14 +7,13 @@ scaling included), a :class:`~skgp_ehsi.gp.program.Program`, or infix text.
   (needs the ``sympy`` extra: ``pip install "skgp_ehsi[sympy]"``).
 - :func:`to_numpy_function`: a callable that predicts exactly as ``predict`` does.
 - :func:`to_c`: a self-contained C99 function with the engine's protected operators.
-- :func:`to_c_step`: a fitted ``GPSystemIdentifier``'s whole model as a C99 step function
-  ``next = F(state, u)``: the one-step equation with the increment or Runge-Kutta step, the
-  speed filter and the lags.
+
+A fitted ``GPSystemIdentifier``'s whole model, ``next = F(state, u)`` with the speed filter and
+the lags, is one C99 function by its method ``to_c_step``.
 """
 
 from ._c import to_c
-from ._c_step import to_c_step
 from ._numpy import NumpyModel, to_numpy_function
 from ._sympy import to_latex, to_sympy
 
-__all__ = ["NumpyModel", "to_c", "to_c_step", "to_latex", "to_numpy_function", "to_sympy"]
+__all__ = ["NumpyModel", "to_c", "to_latex", "to_numpy_function", "to_sympy"]

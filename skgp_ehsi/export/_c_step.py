@@ -3,22 +3,23 @@
 :func:`~skgp_ehsi.export.to_c` gives an identifier's one-step function ``f`` of its regressors;
 a model to simulate or to close a loop around also needs what turns ``f`` into the next state:
 the increment (or the Runge-Kutta step of a continuous-time model), the speed filter and the
-shift of the lags. :func:`to_c_step` writes all of it, on the state of
-:meth:`GPSystemIdentifier.linearize` and :meth:`GPSystemIdentifier.state_update`, with the
-same operations in the same order as ``state_update``.
+shift of the lags. :func:`c_step_source` writes all of it, for
+:meth:`skgp_ehsi.GPSystemIdentifier.to_c_step`, on the state of ``linearize`` and
+``state_update``, with the same operations in the same order as ``state_update``.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Sequence
 
 from .._version import __version__
 from ..dynamics.derivative import speed_step
 from ..dynamics.linearization import state_layout
+from ..gp.program import Program
 from ..gp.simulation import SimulationLayout
 from ._c import _C_IDENTIFIER, _C_KEYWORDS, _body, _c_literal, _comment
 
-__all__ = ["to_c_step"]
+__all__ = ["c_step_source"]
 
 
 def _derivative_lines(layout: SimulationLayout, dt: str) -> list[str]:
@@ -74,66 +75,19 @@ def _lag_lines(layout: SimulationLayout) -> list[str]:
     return lines
 
 
-def to_c_step(model: Any, function_name: str = "skgp_step", *, output: int = 0,
-              static: bool = False) -> str:
-    """A fitted :class:`~skgp_ehsi.GPSystemIdentifier`'s model as one C99 step function.
+def c_step_source(program: Program, layout: SimulationLayout, regressor_names: Sequence[str],
+                  expression: str, function_name: str = "skgp_step",
+                  static: bool = False) -> str:
+    """C99 source of one step of the model ``program`` stepped on ``layout``: the code of
+    :meth:`skgp_ehsi.GPSystemIdentifier.to_c_step`, which documents it.
 
-    ``void <function_name>(const double *state, const double *u, double *next)`` computes
-    the next state from the state and the current input(s), as
-    :meth:`~skgp_ehsi.GPSystemIdentifier.state_update` does: the regressors are read from the
-    state and the inputs, the one-step model ``f`` (the equation of ``expressions_``) gives
-    the output's increment, the next output or, with ``target="derivative"``, the time
-    derivative of its highest state integrated by one Runge-Kutta step; the derivative states
-    follow by the speed filter of the training records and the lags shift by one sample. The
-    output is ``state[0]``; ``<FUNCTION_NAME>_N_STATES`` and ``_N_INPUTS`` give the sizes and
-    the header comment names every state. ``next`` must not overlap ``state``.
-
-    As for :func:`~skgp_ehsi.export.to_c`: ``<math.h>`` only (link with ``-lm``), 64-bit
-    ``double``, the engine's protected operators, and build without ``-ffast-math``. With
-    ``-ffp-contract=off`` (no fused multiply-adds), sums, products and quotients are those of
-    ``state_update`` to the bit; ``tanh``, ``exp``, ``log``, ``sin`` and ``cos`` come from the
-    target's ``libm``. The step does not stop a run that leaves the range of the training
-    data, as ``predict`` does: a controller should check the output it reads.
-
-    Parameters
-    ----------
-    model : GPSystemIdentifier
-        Fitted.
-    function_name : str, default="skgp_step"
-        Name of the C function; a C identifier. The one-step model is
-        ``<function_name>_f(const double *x)`` of the regressors.
-    output : int, default=0
-        Which output's model.
-    static : bool, default=False
-        Declare the functions ``static inline`` so that the code can live in a header.
-
-    Returns
-    -------
-    source : str
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from skgp_ehsi import GPSystemIdentifier
-    >>> from skgp_ehsi.export import to_c_step
-    >>> u = np.random.default_rng(0).uniform(-1, 1, (80, 1))
-    >>> y = np.convolve(u[:, 0], [0.0, 0.5, 0.3])[:80]
-    >>> model = GPSystemIdentifier(population_size=30, generations=3, random_state=0,
-    ...                            n_jobs=1).fit(u, y)
-    >>> source = to_c_step(model, "plant_step")
-    >>> "void plant_step(const double *state, const double *u, double *next)" in source
-    True
+    ``regressor_names`` are the layout's regressors in row order, ``expression`` the
+    equation the header comment quotes.
     """
-    if not hasattr(model, "programs_") or not hasattr(model, "state_update"):
-        raise TypeError("to_c_step exports a fitted GPSystemIdentifier, got "
-                        f"{type(model).__name__}; for one function use to_c.")
     if not isinstance(function_name, str) or not _C_IDENTIFIER.match(function_name) or (
             function_name in _C_KEYWORDS):
         raise ValueError(f"function_name must be a C identifier, got {function_name!r}.")
-    if not 0 <= output < len(model.programs_):
-        raise ValueError(f"output must be in [0, {len(model.programs_)}), got {output!r}.")
-    program, names = model.programs_[output], [str(n) for n in model.feature_names_[output]]
-    layout = model._layout()  # the one the fit simulated with
+    names = [str(n) for n in regressor_names]
     if layout.n_derivatives and layout.derivative_step is not speed_step and (
             not layout.continuous):
         raise ValueError("to_c_step writes the speed filter of skgp_ehsi.dynamics.speed_step; "
@@ -160,7 +114,7 @@ def to_c_step(model: Any, function_name: str = "skgp_step", *, output: int = 0,
         "skgp_ehsi.export.to_c_step.",
         "",
         "One step of the identified model, next = F(state, u); the output is state[0].",
-        f"f = {model.expressions_[output]}",
+        f"f = {expression}",
         f"f is {meaning}; sampling period {layout.sampling_period!r} s"
         + (f", speed filter coefficient {layout.alpha!r}." if layout.n_derivatives
            and not layout.continuous else "."),

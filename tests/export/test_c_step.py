@@ -4,9 +4,9 @@ import warnings
 import numpy as np
 import pytest
 from _c_compiler import compile_c
+from sklearn.exceptions import NotFittedError
 
-from skgp_ehsi import GPRegressor, GPSystemIdentifier
-from skgp_ehsi.export import to_c_step
+from skgp_ehsi import GPSystemIdentifier
 
 
 def _plant(n=300, seed=0):
@@ -29,7 +29,7 @@ def _fit(**settings):
 
 
 def _c_step(tmp_path, model, name="plant_step"):
-    lib = compile_c(tmp_path, to_c_step(model, name))
+    lib = compile_c(tmp_path, model.to_c_step(name))
     function = getattr(lib, name)
     function.restype = None
     function.argtypes = [ctypes.c_void_p] * 3
@@ -76,7 +76,7 @@ def test_the_c_step_is_state_update(tmp_path, settings, rtol):
 
 def test_the_header_names_the_states_and_the_sizes(tmp_path):
     model = _fit(function_set=("add", "sub", "mul"), output_lags=1, input_lags=2)
-    source = to_c_step(model, "arm")
+    source = model.to_c_step("arm")
     names = model.linearize(0.1, y=0.0).state_names
     for i, name in enumerate(names):
         assert f"state[{i}]  {name}" in source
@@ -89,11 +89,8 @@ def test_the_header_names_the_states_and_the_sizes(tmp_path):
 def test_bad_arguments_are_named():
     model = _fit(function_set=("add", "sub", "mul"))
     with pytest.raises(ValueError, match="C identifier"):
-        to_c_step(model, "2fast")
+        model.to_c_step("2fast")
     with pytest.raises(ValueError, match="output must be in"):
-        to_c_step(model, output=1)
-    regressor = GPRegressor(population_size=10, generations=1).fit(np.ones((10, 1)), np.ones(10))
-    with pytest.raises(TypeError, match="GPSystemIdentifier"):
-        to_c_step(regressor)
-    with pytest.raises(TypeError, match="GPSystemIdentifier"):
-        to_c_step(GPSystemIdentifier())
+        model.to_c_step(output=1)
+    with pytest.raises(NotFittedError):
+        GPSystemIdentifier().to_c_step()
