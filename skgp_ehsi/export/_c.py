@@ -96,6 +96,14 @@ def _comment(lines: Sequence[str]) -> list[str]:
     return [*out, " */"]
 
 
+def preamble(function_name: str, headers: Sequence[str] = ("math.h",)) -> list[str]:
+    """The includes and the check that ``double`` is 64 bits, before the generated code."""
+    return [*(f"#include <{h}>" for h in headers), "",
+            "/* Fails to compile where double is not IEEE 754 binary64. */",
+            f"typedef char {function_name}_needs_64_bit_double[sizeof(double) == 8 ? 1 : -1];",
+            ""]
+
+
 def _scaling_lines(model: Any) -> list[str]:
     if not getattr(model, "linear_scaling", False):
         return []
@@ -211,12 +219,7 @@ def to_c(
     )
     lines = [
         *header,
-        "#include <math.h>",
-        *(["#include <stddef.h>"] if batch else []),
-        "",
-        "/* Fails to compile where double is not IEEE 754 binary64. */",
-        f"typedef char {function_name}_needs_64_bit_double[sizeof(double) == 8 ? 1 : -1];",
-        "",
+        *preamble(function_name, ("math.h", "stddef.h") if batch else ("math.h",)),
         signature,
         "{",
         *(f"    {s}" for s in (*unused, *statements)),

@@ -17,7 +17,7 @@ from ..dynamics.derivative import speed_step
 from ..dynamics.linearization import state_layout
 from ..gp.program import Program
 from ..gp.simulation import SimulationLayout
-from ._c import _C_IDENTIFIER, _C_KEYWORDS, _body, _c_literal, _comment
+from ._c import _C_IDENTIFIER, _C_KEYWORDS, _body, _c_literal, _comment, preamble
 
 __all__ = ["c_step_source"]
 
@@ -128,17 +128,14 @@ def c_step_source(program: Program, layout: SimulationLayout, regressor_names: S
                   + [f"x[{r}] = u[{j}];" for j, r in enumerate(input_rows)])
     lines = [
         *header,
-        "#include <math.h>",
-        "",
-        "/* Fails to compile where double is not IEEE 754 binary64. */",
-        f"typedef char {function_name}_needs_64_bit_double[sizeof(double) == 8 ? 1 : -1];",
-        "",
+        *preamble(function_name),
         f"#define {macro}_N_STATES {n_states}",
         f"#define {macro}_N_INPUTS {n_inputs}",
         "",
         f"/* The one-step model f of the {layout.n_features} regressors. */",
         f"static inline double {f_name}(const double *x)",
         "{",
+        *(["    (void)x;"] if not program.features_used() else []),
         *(f"    {s}" for s in statements),
         f"    return {result};",
         "}",

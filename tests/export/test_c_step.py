@@ -94,3 +94,23 @@ def test_bad_arguments_are_named():
         model.to_c_step(output=1)
     with pytest.raises(NotFittedError):
         GPSystemIdentifier().to_c_step()
+
+
+@pytest.mark.parametrize("continuous", [False, True])
+def test_a_constant_model_compiles_and_steps(tmp_path, continuous):
+    from skgp_ehsi.dynamics.derivative import speed_step
+    from skgp_ehsi.dynamics.linearization import state_update
+    from skgp_ehsi.export._c_step import c_step_source
+    from skgp_ehsi.gp.parse import parse
+    from skgp_ehsi.gp.simulation import SimulationLayout
+
+    layout = SimulationLayout(n_inputs=1, output_lags=1, n_derivatives=1, sampling_period=0.1,
+                              alpha=0.3, derivative_step=None if continuous else speed_step,
+                              increment=not continuous, continuous=continuous)
+    program = parse("-5.71579e-05", ["y", "y_speed", "u0", "y_lag1"])
+    lib = compile_c(tmp_path, c_step_source(program, layout, ["y", "y_speed", "u0", "y_lag1"],
+                                            "-5.71579e-05", "still"))
+    lib.still.restype, lib.still.argtypes = None, [ctypes.c_void_p] * 3
+    state, u, following = np.array([0.2, -0.1, 0.05]), np.array([0.7]), np.empty(3)
+    lib.still(state.ctypes.data, u.ctypes.data, following.ctypes.data)
+    np.testing.assert_array_equal(following, state_update(program, layout, state, u))
