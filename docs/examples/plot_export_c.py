@@ -7,7 +7,9 @@ feed-forward term or the prediction model of an MPC. :func:`skgp_ehsi.export.to_
 fitted model as one self-contained C99 function that needs only ``<math.h>`` and keeps the
 engine's protected operators, so it computes what ``predict`` computes. This example exports a
 model of the actuator, embeds it in a small C program that simulates the arm in free run, and
-checks that the C simulation follows the Python one.
+checks that the C simulation follows the Python one. At the end, an identified model writes its
+whole step, speed filter and lags included, with
+:meth:`~skgp_ehsi.GPSystemIdentifier.to_c_step`.
 """
 
 # %%
@@ -124,3 +126,19 @@ ax.set_xlabel("time [s]")
 ax.set_ylabel("angle [rad]")
 ax.legend()
 plt.show()
+
+# %%
+# The whole step of an identified model
+# -------------------------------------
+# The loop above writes the speed filter by hand. A
+# :class:`~skgp_ehsi.GPSystemIdentifier` knows its own state (the output, the filtered speed,
+# the lags) and writes the whole step, ``next = F(state, u)``, as one C function:
+# :meth:`~skgp_ehsi.GPSystemIdentifier.to_c_step`. Built with ``-ffp-contract=off`` it is
+# ``state_update`` to the bit where the equation has no ``tanh``, ``exp``, ``log``, ``sin`` or
+# ``cos`` (those come from the target's libm).
+from skgp_ehsi import GPSystemIdentifier
+
+identifier = GPSystemIdentifier(population_size=60, generations=5, random_state=0,
+                                speed_time_constant=train.speed_time_constant,
+                                function_set=("add", "sub", "mul")).fit(train.record)
+print(identifier.to_c_step("arm_step"))
