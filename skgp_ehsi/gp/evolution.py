@@ -275,6 +275,30 @@ def _child(rng: np.random.Generator, config: EvolutionConfig, programs: list[Pro
     return parent
 
 
+def _children(rng: np.random.Generator, config: EvolutionConfig, programs: list[Program],
+              parents: np.ndarray, operations: np.ndarray) -> list[Program]:
+    """Every child, in order. On the compiled engine the crossovers and copies are made in
+    compiled stretches and each mutation in Python between them, so the draws keep their
+    order and the children are the numpy engine's."""
+    n_children = operations.size
+    if config.engine != "compiled":
+        return [_child(rng, config, programs, parents, k, operations[k])
+                for k in range(n_children)]
+    compiled = CompiledCrossovers(programs, parents, operations, config.max_depth,
+                                  config.max_size)
+    children: list[Program] = []
+    k = 0
+    while k < n_children:
+        stop = compiled.make(rng, k)
+        children.extend(compiled.child(j) for j in range(k, stop))
+        if stop < n_children:
+            children.append(_child(rng, config, programs, parents, stop, operations[stop]))
+            compiled.skip(stop)
+            stop += 1
+        k = stop
+    return children
+
+
 def _breed(state: RunState, config: EvolutionConfig) -> np.ndarray:
     """Replace the population by the next one; return the indices that need scoring."""
     rng = state.rng
@@ -294,29 +318,11 @@ def _breed(state: RunState, config: EvolutionConfig) -> np.ndarray:
     )
     operators = np.searchsorted(thresholds, rng.random(n_children), side="right")
 
-    programs = [state.programs[i] for i in elites]
-    carried = list(elites)  # index in the old population, or -1 for a changed child
-    compiled = (
-        CompiledCrossovers(state.programs, parents, operators, config.max_depth, config.max_size)
-        if config.engine == "compiled" else None
-    )
-    k = 0
-    while k < n_children:
-        if compiled is not None:
-            # Crossovers and copies in one compiled stretch, up to the next mutation.
-            stop = compiled.make(rng, k)
-            made = [compiled.child(j) for j in range(k, stop)]
-        else:
-            stop = k + 1
-            made = [_child(rng, config, state.programs, parents, k, operators[k])]
-        if compiled is not None and stop < n_children:
-            made.append(_child(rng, config, state.programs, parents, stop, operators[stop]))
-            compiled.skip(stop)
-            stop += 1
-        for j, child in zip(range(k, stop), made, strict=True):
-            programs.append(child)
-            carried.append(parents[2 * j] if child is state.programs[parents[2 * j]] else -1)
-        k = stop
+    children = _children(rng, config, state.programs, parents, operators)
+    programs = [state.programs[i] for i in elites] + children
+    # Index in the old population of each program carried unchanged, -1 for a new child.
+    carried = list(elites) + [parents[2 * k] if child is state.programs[parents[2 * k]] else -1
+                              for k, child in enumerate(children)]
     carried = np.asarray(carried)
     keep = carried >= 0
     source = carried[keep]
