@@ -51,28 +51,40 @@ def is_available() -> bool:
 
 def compilable(function_set: FunctionSet) -> bool:
     """Are all of ``function_set``'s primitives built-in ones the compiled engine knows?"""
-    return all(BUILTIN_PRIMITIVES.get(p.name) == p and p.name in _OPCODES
-               for p in function_set.primitives)
+    return _known(function_set)[1] is not None
 
 
-# Opcode table per function set, by identity; a fit holds one or two, so the cache stays small.
-_TABLES: dict[int, tuple[FunctionSet, np.ndarray]] = {}
+# Per function set, by identity: its opcode table, or None if it has a custom primitive. A fit
+# holds one or two sets, so the cache stays small. Scoring and simulation ask once per program;
+# comparing every primitive each time took a fifth as long as the evaluation kernel (cProfile).
+_TABLES: dict[int, tuple[FunctionSet, np.ndarray | None]] = {}
 _MAX_TABLES = 64
+
+
+def _known(function_set: FunctionSet) -> tuple[FunctionSet, np.ndarray | None]:
+    entry = _TABLES.get(id(function_set))
+    if entry is None or entry[0] is not function_set:
+        usable = all(BUILTIN_PRIMITIVES.get(p.name) == p and p.name in _OPCODES
+                     for p in function_set.primitives)
+        if len(_TABLES) >= _MAX_TABLES:
+            _TABLES.clear()
+        entry = (function_set, np.array([_OPCODES[p.name] for p in function_set.primitives],
+                                        dtype=np.int64) if usable else None)
+        _TABLES[id(function_set)] = entry
+    return entry
 
 
 def _opcode_table(function_set: FunctionSet) -> np.ndarray:
     """The compiled opcode of each of ``function_set``'s primitives, by its code."""
-    entry = _TABLES.get(id(function_set))
-    if entry is None or entry[0] is not function_set:
-        if not compilable(function_set):
-            raise ValueError("The compiled engine evaluates built-in primitives only; "
-                             "this function set has a custom one.")
-        if len(_TABLES) >= _MAX_TABLES:
-            _TABLES.clear()
-        entry = (function_set,
-                 np.array([_OPCODES[p.name] for p in function_set.primitives], dtype=np.int64))
-        _TABLES[id(function_set)] = entry
-    return entry[1]
+    table = _known(function_set)[1]
+    if table is None:
+        raise ValueError("The compiled engine evaluates built-in primitives only; "
+                         "this function set has a custom one.")
+    return table
+
+
+def _stack_rows(size: int, n_features: int) -> int:
+    return _kernels()[3](size, n_features)  # the work array of _kernels.run
 
 
 def _operations(program: Program) -> np.ndarray:
@@ -133,7 +145,7 @@ class CompiledEvaluator:
         ops, constants, starts = self._encode(programs)
         # A reverse pass over prefix codes holds at most one value per leaf: size bounds the
         # stack without the per-node walk that depth costs on every new program.
-        levels = _kernels()[3](max((p.size for p in programs), default=1), self.rows.shape[0])
+        levels = _stack_rows(max((p.size for p in programs), default=1), self.rows.shape[0])
         if self._stack.shape[0] < levels:
             self._stack = np.empty((levels, _LANES))
         _kernel()(ops, constants, starts, self.rows, out, self._stack)
@@ -175,7 +187,7 @@ def simulate_segments(program: Program, intercept: float, slope: float, data: An
     horizon, n_segments = data.active.shape
     outputs = np.full((horizon, n_segments), np.nan)
     diverged_at = np.full(n_segments, -1, dtype=np.int64)
-    stack = np.empty((_kernels()[3](program.size, int(layout.n_features)), _LANES))
+    stack = np.empty((_stack_rows(program.size, int(layout.n_features)), _LANES))
     finished = _kernels()[1](
         ops, constants, program.size, float(intercept), float(slope), data.exogenous,
         data.y0, data.y_lags, data.derivatives0, data.active, data.lower, data.upper,

@@ -54,6 +54,7 @@ class CompiledCrossovers:
                  operations: np.ndarray, max_depth: int, max_size: int | None):
         self._programs = programs
         self._function_set = programs[0].function_set
+        self._arities = np.asarray(self._function_set.arities, dtype=np.int64)
         sizes = np.fromiter((p.size for p in programs), dtype=np.int64, count=len(programs))
         self._offsets = np.concatenate([[0], np.cumsum(sizes)])
         self._codes = np.concatenate([p.codes for p in programs])
@@ -75,7 +76,7 @@ class CompiledCrossovers:
         (or the number of children)."""
         return int(_kernels().crossovers(
             rng, self._codes, self._constants, self._offsets,
-            self._function_set.arities.astype(np.int64), self._parents, self._operations,
+            self._arities, self._parents, self._operations,
             first, self._max_depth, self._max_size, MAX_RETRIES, P_FUNCTION_NODE,
             self._out_codes, self._out_constants, self._out_offsets, self._changed,
         ))
@@ -100,6 +101,6 @@ def random_tree_arrays(rng: np.random.Generator, depth: int, full: bool, binary:
     from ``rng`` in the same order."""
     low, high = terminals.const_range or (0.0, 0.0)
     return _kernels().random_tree(
-        rng, int(depth), bool(full), binary.astype(np.int64), function_set.arities,
+        rng, int(depth), bool(full), np.asarray(binary, dtype=np.int64), function_set.arities,
         int(terminals.n_features), float(low), float(high), terminals.const_range is not None,
         float(p_function), int(binary_top_levels))

@@ -98,15 +98,6 @@ def programs_to_score(
         yield program, None
 
 
-def _compilable(function_set, known: dict[int, bool]) -> bool:
-    # Asked once per function set and batch (the batch's programs keep their sets alive, so
-    # the id stays theirs), not once per program: the check compares every primitive.
-    answer = known.get(id(function_set))
-    if answer is None:
-        answer = known[id(function_set)] = compilable(function_set)
-    return answer
-
-
 def score_batch(
     programs: list[Program],
     data: FitData,
@@ -134,7 +125,6 @@ def score_batch(
     results: list = []
     pending: list[tuple[int, Program]] = []  # (position in results, program) of block rows
     deferred: list[int] = []  # block rows the compiled engine fills at the flush
-    compilable_sets: dict[int, bool] = {}
 
     def flush() -> None:
         if deferred:
@@ -154,7 +144,7 @@ def score_batch(
         if failed is not None:
             results.append(failed)
             continue
-        if compiled is not None and _compilable(program.function_set, compilable_sets):
+        if compiled is not None and compilable(program.function_set):
             deferred.append(len(pending))
         else:
             with np.errstate(all="ignore"):
