@@ -19,6 +19,7 @@ Two measurements, both on one core (BLAS at one thread, ``n_jobs=1``), CPU secon
 Usage::
 
     python -m benchmarks.engines      # writes benchmarks/results/engines.md
+    python -m benchmarks.engines --latency-only   # writes engines_latency.md, in minutes
 
 The first compiled call builds numba's cache (once per install); a tiny fit of each estimator
 in a fresh interpreter, with the cache empty and then filled, and on the numpy engine, is
@@ -220,11 +221,31 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=RESULTS)
     parser.add_argument("--quick", action="store_true", help="one seed, one repeat")
+    parser.add_argument("--latency-only", action="store_true",
+                        help="only the first-fit latency, into engines_latency.md")
     args = parser.parse_args(argv)
     import numba
     import sklearn
 
-    latency = first_fit_latency()
+    written = (f"on {datetime.date.today().isoformat()} ({platform.machine()}, "
+               f"{os.cpu_count()} cores, Python {platform.python_version()}, numpy "
+               f"{np.__version__}, numba {numba.__version__}, scikit-learn "
+               f"{sklearn.__version__})")
+    latency = [
+        "## First-fit latency: a tiny fit in a fresh interpreter, import included", "",
+        "Population 20, 2 generations; wall seconds. With numba's cache empty the first "
+        "compiled fit compiles the kernels and writes the cache (once per install and "
+        "version); later interpreters load them.", "",
+        md_table(pd.DataFrame(first_fit_latency())), "",
+    ]
+    args.out.mkdir(parents=True, exist_ok=True)
+    if args.latency_only:
+        lines = ["# First-fit latency of the engines", "",
+                 f"Written by `python -m benchmarks.engines --latency-only` {written}.", "",
+                 *latency]
+        (args.out / "engines_latency.md").write_text("\n".join(lines))
+        print("\n".join(lines))
+        return
     score_rows = pd.DataFrame(scoring(1 if args.quick else 5))
     fit_rows = pd.DataFrame(fits(range(1) if args.quick else range(5)))
     identifier_rows = pd.DataFrame(identifier_fits(range(1) if args.quick else range(3)))
@@ -234,15 +255,8 @@ def main(argv=None) -> None:
         test_r2_min=("test_r2", "min")).reset_index()
     lines = [
         "# The numpy and the compiled engine", "",
-        f"Written by `python -m benchmarks.engines` on {datetime.date.today().isoformat()} "
-        f"({platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
-        f"numpy {np.__version__}, numba {numba.__version__}, scikit-learn "
-        f"{sklearn.__version__}); one core, CPU seconds.", "",
-        "## First-fit latency: a tiny fit in a fresh interpreter, import included", "",
-        "Population 20, 2 generations; wall seconds. With numba's cache empty the first "
-        "compiled fit compiles the kernels and writes the cache (once per install and "
-        "version); later interpreters load them.", "",
-        md_table(pd.DataFrame(latency)), "",
+        f"Written by `python -m benchmarks.engines` {written}; one core, CPU seconds.", "",
+        *latency,
         "## Scoring 500 random programs on 2,000 samples (fastest of the repeats)", "",
         md_table(score_rows), "",
         "## Fits, seeds 0-4: median and range", "", md_table(summary), "",
@@ -255,7 +269,6 @@ def main(argv=None) -> None:
         "generations, multiple shooting; the rest at the defaults), seeds 0-2",
         "", md_table(identifier_rows), "",
     ]
-    args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "engines.md").write_text("\n".join(lines))
     print("\n".join(lines))
 

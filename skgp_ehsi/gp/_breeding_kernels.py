@@ -157,11 +157,11 @@ def crossovers(rng, codes, constants, offsets, code_arities, parents, operations
 
 
 @njit(cache=True, nogil=True)
-def _grown(values, size):  # pragma: no cover - compiled
-    """``values`` with room for twice ``size`` entries, the first ``size`` kept."""
-    bigger = np.empty(2 * size, values.dtype)
-    bigger[:size] = values[:size]
-    return bigger
+def _grown(values):  # pragma: no cover - compiled
+    """``values`` with room for twice its entries, its own first (the rest are scratch)."""
+    # Not np.empty(2 * n, values.dtype) and a slice copy: numba took about 3.5 s longer to
+    # compile that, for each dtype, on every first fit without a cache.
+    return np.concatenate((values, values))
 
 
 @njit(cache=True, nogil=True)
@@ -181,7 +181,7 @@ def random_tree(rng, depth, full, binary, code_arities, n_features, constant_low
         n_pending -= 1
         level = pending[n_pending]
         if size == codes.size:
-            codes, constants = _grown(codes, size), _grown(constants, size)
+            codes, constants = _grown(codes), _grown(constants)
         constant = 0.0
         if level <= binary_top_levels and depth > binary_top_levels and binary.size:
             code = binary[rng.integers(0, binary.size)]  # rng.choice(binary)'s draw
@@ -200,7 +200,7 @@ def random_tree(rng, depth, full, binary, code_arities, n_features, constant_low
         if code >= 0:
             for _ in range(code_arities[code]):
                 if n_pending == pending.size:
-                    pending = _grown(pending, n_pending)
+                    pending = _grown(pending)
                 pending[n_pending] = level + 1
                 n_pending += 1
     return codes[:size].copy(), constants[:size].copy()

@@ -80,7 +80,7 @@ def copy_features(rows, first, n, work):  # pragma: no cover - compiled
             work[f, k] = rows[f, first + k]
 
 
-@njit(inline="always", nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def run(ops, constants, begin, end, work, n_features, n, slots):  # pragma: no cover - compiled
     """One program (codes ``begin:end``) on ``n`` samples whose features are rows
     ``0:n_features`` of ``work`` (:func:`copy_features`); returns the row holding the result.
@@ -214,13 +214,16 @@ def simulate_segments(ops, constants, size, intercept, slope, exogenous, y0, y_l
     trial = np.empty_like(base)
     slopes = np.empty((n_stages, n_derivatives + 1, base.shape[1]))
     for j in range(horizon):
-        rows[0] = y
-        for d in range(n_derivatives):
-            rows[1 + d] = derivatives[d]
-        for e in range(input_slots.size):
-            rows[input_slots[e]] = exogenous[j, e]
-        for p in range(n_lags):
-            rows[lag_slot + p] = lags[p]
+        # Element by element: a row assignment (rows[0] = y) makes numba compile its
+        # shape-mismatch message, seconds of every first fit without a cache.
+        for s in range(n_segments):
+            rows[0, s] = y[s]
+            for d in range(n_derivatives):
+                rows[1 + d, s] = derivatives[d, s]
+            for e in range(input_slots.size):
+                rows[input_slots[e], s] = exogenous[j, e, s]
+            for p in range(n_lags):
+                rows[lag_slot + p, s] = lags[p, s]
         if continuous:
             _runge_kutta_step(ops, constants, size, intercept, slope, rows, y, derivatives, dt,
                               following, integrated, stack, slots, base, trial, slopes)

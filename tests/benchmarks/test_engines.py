@@ -1,5 +1,6 @@
 import pandas as pd
 
+from benchmarks import engines
 from benchmarks.engines import ratios
 
 
@@ -31,3 +32,20 @@ def test_a_missing_peer_gives_no_column():
     table = ratios(pd.DataFrame(_rows({"numpy": (1.0,), "compiled": (1.0,),
                                        "pyoperon": (1.0,)})))
     assert not any("gplearn" in column for column in table.columns)
+
+
+def test_latency_only_writes_its_own_file_and_fits_nothing(monkeypatch, tmp_path):
+    row = {"estimator": "GPRegressor", "engine": "compiled", "numba cache": "empty",
+           "wall_s": 12.5}
+    monkeypatch.setattr(engines, "first_fit_latency", lambda: [row])
+
+    def no_fits(*args, **kwargs):
+        raise AssertionError("--latency-only must not fit")
+
+    for name in ("scoring", "fits", "identifier_fits"):
+        monkeypatch.setattr(engines, name, no_fits)
+    engines.main(["--latency-only", "--out", str(tmp_path)])
+    text = (tmp_path / "engines_latency.md").read_text()
+    assert "`python -m benchmarks.engines --latency-only`" in text
+    assert "| GPRegressor | compiled | empty | 12.5 |" in text
+    assert not (tmp_path / "engines.md").exists()
