@@ -30,7 +30,7 @@ from .primitives import BUILTIN_PRIMITIVES, FunctionSet
 from .program import Program
 
 __all__ = ["CompiledEvaluator", "CompiledTape", "compilable", "is_available", "output_bounds",
-           "simulate_segments"]
+           "simulate_segments", "term_ranges"]
 
 # Operation codes of the compiled interpreter; leaves are CONSTANT (-1) and features -(i + 2),
 # as in a program's own codes.
@@ -115,6 +115,19 @@ def _tape_kernels():
 
 def _kernel():
     return _kernels()[0]
+
+
+@functools.cache
+def _term_kernel():
+    from ._term_kernels import term_ranges
+
+    return term_ranges
+
+
+def term_ranges(codes: np.ndarray, arities: np.ndarray, add: int, sub: int, mul: int,
+                div: int, max_terms: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`skgp_ehsi.gp._term_kernels.term_ranges`, compiled or loaded on first call."""
+    return _term_kernel()(codes, arities, add, sub, mul, div, max_terms)
 
 
 class CompiledEvaluator:

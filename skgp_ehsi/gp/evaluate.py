@@ -288,19 +288,35 @@ class Tape:
         self.depends = [False] * n  # does the node's value depend on a constant?
         reads_input = [False] * n  # is the node's value an array (an input below it)?
         self.values: list = [None] * n
+        depends, children, constants = self.depends, self.children, program.constants
         stack: list[int] = []
+        pop = stack.pop
         for i in range(n - 1, -1, -1):
             code = codes[i]
             if code == CONSTANT:
-                self.values[i], self.depends[i] = float(program.constants[i]), True
+                self.values[i], depends[i] = float(constants[i]), True
             elif code < 0:
                 self.values[i] = evaluator._features[-code - 2]
                 reads_input[i] = True
             else:
-                kids = tuple(stack.pop() for _ in range(table[code][0]))
-                self.children[i] = kids
-                self.depends[i] = any(self.depends[k] for k in kids)
-                reads_input[i] = any(reads_input[k] for k in kids)
+                arity = table[code][0]
+                # Unrolled for the usual arities: this walk runs once per constant fit.
+                if arity == 2:
+                    first = pop()
+                    second = pop()
+                    children[i] = (first, second)
+                    depends[i] = depends[first] or depends[second]
+                    reads_input[i] = reads_input[first] or reads_input[second]
+                elif arity == 1:
+                    first = pop()
+                    children[i] = (first,)
+                    depends[i] = depends[first]
+                    reads_input[i] = reads_input[first]
+                else:
+                    kids = tuple(pop() for _ in range(arity))
+                    children[i] = kids
+                    depends[i] = any(depends[k] for k in kids)
+                    reads_input[i] = any(reads_input[k] for k in kids)
             stack.append(i)
         # Function nodes in evaluation order (children first), each with how it runs: on
         # floats (no input below it), by a kernel into the node's own array (which every

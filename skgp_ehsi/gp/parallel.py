@@ -169,7 +169,8 @@ class BasisOutputs:
     the hydraulic actuator record were repeats. Evaluation is deterministic, so an output read
     from memory is the very one evaluating again would give. The memory holds up to
     ``MEMORY_BYTES`` of outputs and is emptied when full. ``feature_scale`` is the features'
-    part of :func:`gp.terms.data_scale`, computed once per data.
+    part of :func:`gp.terms.data_scale`, computed once per data; ``compiled`` says whether
+    the engine is the compiled one.
     """
 
     #: Outputs kept at most, in bytes: 2,000 bases of 1,000 samples.
@@ -179,6 +180,7 @@ class BasisOutputs:
         self.rows = rows
         self._evaluator = Evaluator(rows)
         self._compiled = _compiled_evaluator(rows) if engine == "compiled" else None
+        self.compiled = engine == "compiled"  # gp.terms finds the terms by its kernel too
         self._limit = max(1, self.MEMORY_BYTES // (8 * max(rows.shape[1], 1)))
         self._known: dict = {}
         self._function_set = None

@@ -21,6 +21,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from .compiled import term_ranges
 from .primitives import FunctionSet
 from .program import CONSTANT, Program
 
@@ -54,15 +55,37 @@ def _code(function_set: FunctionSet, name: str) -> int:
         return -100  # matches no node
 
 
-def term_bases(program: Program, max_terms: int | None) -> list[tuple[int, int]]:
+def term_bases(program: Program, max_terms: int | None,
+               compiled: bool = False) -> list[tuple[int, int]]:
     """``(start, end)`` node ranges of the bases of ``program``'s terms, in prefix order;
     ``max_terms=None`` splits every sum (a weighted sum nested in a term, as crossover makes
-    them, becomes terms of its own)."""
+    them, becomes terms of its own). ``compiled`` finds the same ranges in one numba call
+    (:mod:`~skgp_ehsi.gp._term_kernels`; numba must be installed)."""
     if max_terms is None:
         max_terms = program.size
-    codes = program.codes.tolist()
     function_set = program.function_set
     add, sub, mul, div = (_code(function_set, n) for n in ("add", "sub", "mul", "div"))
+    if compiled:
+        starts, ends = term_ranges(program.codes, program.arities(), add, sub, mul, div,
+                                   max_terms)
+        ranges = zip(starts.tolist(), ends.tolist(), strict=True)
+    else:
+        ranges = _term_ranges(program, max_terms, add, sub, mul, div)
+    bases, seen = [], set()
+    for start, end in ranges:
+        # A repeated basis would share its weight with its copy: it is one term.
+        key = (program.codes[start:end].tobytes(), program.constants[start:end].tobytes())
+        if key not in seen:
+            seen.add(key)
+            bases.append((start, end))
+    return bases
+
+
+def _term_ranges(program: Program, max_terms: int, add: int, sub: int, mul: int,
+                 div: int) -> list[tuple[int, int]]:
+    """The ranges of the terms that hold a feature, repeats kept: the reference of
+    :func:`skgp_ehsi.gp._term_kernels.term_ranges`."""
+    codes = program.codes.tolist()
     # features_before[i]: feature nodes among the first i; a range holds features iff it grows.
     features_before = [0, *np.cumsum(program.codes <= -2).tolist()]
 
@@ -93,16 +116,7 @@ def term_bases(program: Program, max_terms: int | None) -> list[tuple[int, int]]
         left, right = stripped(start + 1, middle), stripped(middle, end)
         terms[splittable:splittable + 1] = [left, right]
         n_with_features += has_features(*left) + has_features(*right) - 1
-    bases, seen = [], set()
-    for start, end in terms:
-        if not has_features(start, end):
-            continue
-        # A repeated basis would share its weight with its copy: it is one term.
-        key = (program.codes[start:end].tobytes(), program.constants[start:end].tobytes())
-        if key not in seen:
-            seen.add(key)
-            bases.append((start, end))
-    return bases
+    return [(start, end) for start, end in terms if has_features(start, end)]
 
 
 def fit_weights(
@@ -147,28 +161,31 @@ def weighted_program(
     pieces = [(s, e, float(w)) for (s, e), w in zip(bases, weights, strict=True) if w != 0.0]
     if not pieces:
         return Program([CONSTANT], [float(intercept)], function_set, validate=False)
-    # The prefix encoding as chunks, joined once: [add, left..., right...] for each sum.
-    code_chunks: list = []
-    constant_chunks: list = []
+    # The prefix encoding as lists, turned into arrays once: [add, left..., right...] for each
+    # sum (lists of Python numbers: numpy converts a mix of small tuples and arrays slowly).
+    codes: list = []
+    constants: list = []
     if intercept != 0.0:
-        code_chunks.append((add, CONSTANT))
-        constant_chunks.append((0.0, float(intercept)))
+        codes += (add, CONSTANT)
+        constants += (0.0, float(intercept))
+    source_codes, source_constants = program.codes.tolist(), program.constants.tolist()
 
     def balanced(items):
         if len(items) == 1:
             start, end, weight = items[0]
-            code_chunks.extend(((mul, CONSTANT), program.codes[start:end]))
-            constant_chunks.extend(((0.0, weight), program.constants[start:end]))
+            codes.extend((mul, CONSTANT))
+            codes.extend(source_codes[start:end])
+            constants.extend((0.0, weight))
+            constants.extend(source_constants[start:end])
             return
-        code_chunks.append((add,))
-        constant_chunks.append((0.0,))
+        codes.append(add)
+        constants.append(0.0)
         half = len(items) // 2
         balanced(items[:half])
         balanced(items[half:])
 
     balanced(pieces)
-    return Program(np.concatenate(code_chunks).astype(np.int32, copy=False),
-                   np.concatenate(constant_chunks).astype(np.float64, copy=False),
+    return Program(np.array(codes, dtype=np.int32), np.array(constants, dtype=np.float64),
                    function_set, validate=False)
 
 
@@ -201,14 +218,15 @@ def weigh_terms(
 ) -> tuple[Program, np.ndarray] | None:
     """``program`` rewritten with least-squares weights, and its prediction on the data.
 
-    ``basis_outputs`` evaluates a list of programs into an array of shape (k, n_samples). None
+    ``basis_outputs`` evaluates a list of programs into an array of shape (k, n_samples); where
+    its ``compiled`` attribute is true, the terms are found by the compiled kernel too. None
     (the caller scores the program as invalid) when a constant inside a basis exceeds
     ``MAX_CONSTANT`` times the data's scale (a switch such as ``tanh(1e26 * x)``, not a
     physical coefficient), when a basis is not finite on the data, or when the weighted terms
     cancel each other: their summed sizes (``|b| + sum |w_i| rms(X_i)``) exceed
     ``MAX_AMPLIFICATION`` times the target's root mean square.
     """
-    bases = term_bases(program, max_terms)
+    bases = term_bases(program, max_terms, getattr(basis_outputs, "compiled", False))
     if not bases:
         value = float(np.sum(sample_weight * y) / np.sum(sample_weight))
         return weighted_program(program, [], [], value), np.full(y.shape, value)
@@ -245,7 +263,7 @@ def prune_terms(
     stays below ``tolerance`` times the sum of squares of ``y`` about its mean (a share of the
     variance to explain); the last term always stays.
     """
-    bases = term_bases(program, max_terms)
+    bases = term_bases(program, max_terms, getattr(basis_outputs, "compiled", False))
     if len(bases) < 2:
         return program
     outputs = basis_outputs(_basis_programs(program, bases))
