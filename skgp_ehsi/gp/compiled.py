@@ -30,7 +30,7 @@ from .primitives import BUILTIN_PRIMITIVES, FunctionSet
 from .program import Program
 
 __all__ = ["CompiledEvaluator", "CompiledTape", "compilable", "is_available", "output_bounds",
-           "simulate_segments", "term_ranges"]
+           "score_rows", "simulate_segments", "sums_like_numpy", "term_ranges"]
 
 # Operation codes of the compiled interpreter; leaves are CONSTANT (-1) and features -(i + 2),
 # as in a program's own codes.
@@ -115,6 +115,44 @@ def _tape_kernels():
 
 def _kernel():
     return _kernels()[0]
+
+
+@functools.cache
+def _score_kernels():
+    from . import _score_kernels
+
+    return _score_kernels
+
+
+@functools.cache
+def sums_like_numpy() -> bool:
+    """Does :func:`score_rows`'s pairwise sum give ``np.add.reduce``'s bits with this numpy?
+    Checked once per process, on lengths around its block boundaries and beyond 8,192 values
+    (numpy 1.24 sums longer rows in buffers of that size: there the answer is no)."""
+    kernels = _score_kernels()
+    rng = np.random.default_rng(0)
+    for n in (1, 7, 8, 9, 127, 128, 129, 255, 256, 257, 1000, 2001, 8193, 20001):
+        values = rng.normal(size=n) * 10.0 ** rng.integers(-8, 9, n)
+        if kernels.pairwise_sum(values, 0, n) != np.add.reduce(values):
+            return False
+    return True
+
+
+def score_rows(outputs: np.ndarray, target: Any, metric: str, linear_scaling: bool
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(losses, intercepts, slopes, row sums)`` of the rows of ``outputs`` against the
+    :class:`~skgp_ehsi.gp.fitness.Target` ``target`` for a built-in ``metric`` ("sse", "mse",
+    "rmse" or "r2") with unit weights: :func:`skgp_ehsi.gp.fitness.score_block`'s numbers."""
+    kernels = _score_kernels()
+    n_rows = outputs.shape[0]
+    values, intercepts, slopes, totals = (np.empty(n_rows) for _ in range(4))
+    kernels.score_rows(
+        outputs, n_rows, np.ascontiguousarray(target.y, dtype=np.float64),
+        np.ascontiguousarray(target.centred_y, dtype=np.float64), float(target.total_weight),
+        float(target.mean_y), float(target.r2_total), bool(linear_scaling),
+        {"sse": kernels.SSE, "mse": kernels.MSE, "rmse": kernels.RMSE, "r2": kernels.R2}[metric],
+        values, intercepts, slopes, totals, np.empty(outputs.shape[1]))
+    return values, intercepts, slopes, totals
 
 
 @functools.cache

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .compiled import score_rows, sums_like_numpy
+
 __all__ = [
     "BUILTIN_METRICS",
     "Fitness",
@@ -195,6 +197,7 @@ def score_block(
     fitness: Fitness,
     use_linear_scaling: bool,
     scratch: tuple[np.ndarray, np.ndarray],
+    compiled: bool = False,
 ) -> list[tuple[float, float, float]]:
     """:func:`score_output` of every row of ``outputs``, in few numpy calls, same numbers.
 
@@ -214,6 +217,10 @@ def score_block(
     use_linear_scaling : bool
     scratch : pair of ndarrays of shape (at least n_rows, n_samples)
         Work space, overwritten.
+    compiled : bool, default=False
+        Run the fast path's arithmetic in one numba call, row by row
+        (:func:`skgp_ehsi.gp.compiled.score_rows`): the same operations and sums, so the same
+        numbers, where :func:`skgp_ehsi.gp.compiled.sums_like_numpy` confirms it.
 
     Returns
     -------
@@ -225,6 +232,27 @@ def score_block(
             score_output(row, target.y, target.sample_weight, fitness, use_linear_scaling)
             for row in outputs
         ]
+    if compiled and sums_like_numpy():
+        values, intercept, slope, totals = score_rows(outputs, target, name,
+                                                      use_linear_scaling)
+    else:
+        values, intercept, slope, totals = _block_losses(outputs, target, name,
+                                                         use_linear_scaling, scratch)
+    finite_totals = np.isfinite(totals).tolist()
+    results = []
+    for row, value, a, b, ok in zip(outputs, values.tolist(), intercept.tolist(),
+                                    slope.tolist(), finite_totals, strict=True):
+        if not ok:
+            results.append(
+                score_output(row, target.y, target.sample_weight, fitness, use_linear_scaling)
+            )
+        else:
+            results.append((value if np.isfinite(value) else np.inf, a, b))
+    return results
+
+
+def _block_losses(outputs, target, name, use_linear_scaling, scratch):
+    """``(values, intercepts, slopes, row sums)`` of the block, in whole-block numpy calls."""
     n_rows = outputs.shape[0]
     first, second = scratch[0][:n_rows], scratch[1][:n_rows]
     with np.errstate(all="ignore"):
@@ -254,17 +282,7 @@ def score_block(
                 values = np.sqrt(values)
         else:
             values = sse if target.r2_total == 0 else sse / target.r2_total
-    finite_totals = np.isfinite(totals).tolist()
-    results = []
-    for row, value, a, b, ok in zip(outputs, values.tolist(), intercept.tolist(),
-                                    slope.tolist(), finite_totals, strict=True):
-        if not ok:
-            results.append(
-                score_output(row, target.y, target.sample_weight, fitness, use_linear_scaling)
-            )
-        else:
-            results.append((value if np.isfinite(value) else np.inf, a, b))
-    return results
+    return values, intercept, slope, totals
 
 
 # Keyed by the metric's function, not by the Fitness object: a joblib worker receives an

@@ -128,13 +128,16 @@ def score_batch(
 
     def flush() -> None:
         if deferred:
-            rows = np.array(deferred)
-            compiled_block = compiled.outputs_into(
-                [pending[k][1] for k in deferred], np.empty((len(deferred), data.n_samples)))
-            block[rows] = compiled_block
+            programs = [pending[k][1] for k in deferred]
+            if len(deferred) == len(pending):  # every row compiled: written in place
+                compiled.outputs_into(programs, block[: len(pending)])
+            else:
+                block[np.array(deferred)] = compiled.outputs_into(
+                    programs, np.empty((len(deferred), data.n_samples)))
             deferred.clear()
         scores = score_block(
-            block[: len(pending)], target, settings.fitness, settings.linear_scaling, scratch
+            block[: len(pending)], target, settings.fitness, settings.linear_scaling, scratch,
+            compiled=compiled is not None,
         )
         for (position, program), score in zip(pending, scores, strict=True):
             results[position] = (program, *score)

@@ -34,6 +34,11 @@ class Program:
     function_set : FunctionSet
         The primitives the codes refer to.
 
+    Attributes
+    ----------
+    size : int
+        Number of nodes (kept, not computed: evolution asks for it many times a generation).
+
     Examples
     --------
     >>> from skgp_ehsi.gp.primitives import FunctionSet
@@ -45,7 +50,7 @@ class Program:
 
     __slots__ = (
         "_arities", "_arity_list", "_depth", "_depth_list", "_depths", "_functions", "_hash",
-        "_key", "_terminals", "codes", "constants", "function_set",
+        "_key", "_terminals", "codes", "constants", "function_set", "size",
     )
 
     def __init__(self, codes, constants, function_set: FunctionSet, *, validate: bool = True):
@@ -64,6 +69,7 @@ class Program:
         self.codes = codes
         self.constants = constants
         self.function_set = function_set
+        self.size = int(codes.size)
         # Structure is computed on first use and kept: programs are immutable, and a parent is
         # asked for its arities and depths by every child that variation makes from it.
         self._arities: np.ndarray | None = None
@@ -77,11 +83,6 @@ class Program:
         self._key: tuple[bytes, bytes] | None = None
 
     # -- structure ---------------------------------------------------------------------------
-    @property
-    def size(self) -> int:
-        """Number of nodes."""
-        return int(self.codes.size)
-
     def arities(self) -> np.ndarray:
         """Arity of every node (0 for terminals); read-only."""
         if self._arities is None:
