@@ -17,6 +17,7 @@ duplicates of earlier ones, or whose least-squares weight is zero are dropped.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -55,6 +56,32 @@ def _code(function_set: FunctionSet, name: str) -> int:
         return -100  # matches no node
 
 
+# Per function set, by identity: the codes of add, sub, mul and div (-100 where missing).
+# Asked for twice per scored program; a fit holds one or two sets.
+_SUM_CODES: dict[int, tuple[FunctionSet, tuple[int, int, int, int]]] = {}
+
+
+def _sum_codes(function_set: FunctionSet) -> tuple[int, int, int, int]:
+    entry = _SUM_CODES.get(id(function_set))
+    if entry is None or entry[0] is not function_set:
+        if len(_SUM_CODES) >= 64:
+            _SUM_CODES.clear()
+        entry = (function_set, tuple(_code(function_set, n) for n in ("add", "sub", "mul", "div")))
+        _SUM_CODES[id(function_set)] = entry
+    return entry[1]
+
+
+@functools.cache
+def _balanced_layout(n_pieces: int) -> tuple[int, ...]:
+    """The prefix order of a balanced sum of ``n_pieces`` terms: -1 for an ``add`` node,
+    ``k`` for term ``k``."""
+    if n_pieces == 1:
+        return (0,)
+    half = n_pieces // 2
+    return (-1, *_balanced_layout(half),
+            *(k + half if k >= 0 else k for k in _balanced_layout(n_pieces - half)))
+
+
 def term_bases(program: Program, max_terms: int | None,
                compiled: bool = False) -> list[tuple[int, int]]:
     """``(start, end)`` node ranges of the bases of ``program``'s terms, in prefix order;
@@ -63,8 +90,7 @@ def term_bases(program: Program, max_terms: int | None,
     (:mod:`~skgp_ehsi.gp._term_kernels`; numba must be installed)."""
     if max_terms is None:
         max_terms = program.size
-    function_set = program.function_set
-    add, sub, mul, div = (_code(function_set, n) for n in ("add", "sub", "mul", "div"))
+    add, sub, mul, div = _sum_codes(program.function_set)
     if compiled:
         starts, ends = term_ranges(program.codes, program.arities(), add, sub, mul, div,
                                    max_terms)
@@ -157,7 +183,7 @@ def weighted_program(
     intercept comes first, so :func:`term_bases` finds these very bases in it.
     """
     function_set = program.function_set
-    add, mul = function_set.code("add"), function_set.code("mul")
+    add, _, mul, _ = _sum_codes(function_set)
     pieces = [(s, e, float(w)) for (s, e), w in zip(bases, weights, strict=True) if w != 0.0]
     if not pieces:
         return Program([CONSTANT], [float(intercept)], function_set, validate=False)
@@ -169,22 +195,16 @@ def weighted_program(
         codes += (add, CONSTANT)
         constants += (0.0, float(intercept))
     source_codes, source_constants = program.codes.tolist(), program.constants.tolist()
-
-    def balanced(items):
-        if len(items) == 1:
-            start, end, weight = items[0]
-            codes.extend((mul, CONSTANT))
-            codes.extend(source_codes[start:end])
-            constants.extend((0.0, weight))
-            constants.extend(source_constants[start:end])
-            return
-        codes.append(add)
-        constants.append(0.0)
-        half = len(items) // 2
-        balanced(items[:half])
-        balanced(items[half:])
-
-    balanced(pieces)
+    for k in _balanced_layout(len(pieces)):
+        if k < 0:
+            codes.append(add)
+            constants.append(0.0)
+            continue
+        start, end, weight = pieces[k]
+        codes += (mul, CONSTANT)
+        codes += source_codes[start:end]
+        constants += (0.0, weight)
+        constants += source_constants[start:end]
     return Program(np.array(codes, dtype=np.int32), np.array(constants, dtype=np.float64),
                    function_set, validate=False)
 
