@@ -85,13 +85,21 @@ class CompiledCrossovers:
         """Child ``k`` was made by the caller: the next stretch starts where this one ended."""
         self._out_offsets[k + 1] = self._out_offsets[k]
 
-    def child(self, k: int) -> Program:
-        """Child ``k`` (made by :meth:`make`): a new program, or its first parent unchanged."""
-        if not self._changed[k]:
-            return self._programs[self._parents[2 * k]]
-        begin, end = self._out_offsets[k], self._out_offsets[k + 1]
-        return Program(self._out_codes[begin:end], self._out_constants[begin:end],
-                       self._function_set, validate=False)
+    def children(self, first: int, stop: int) -> list[Program]:
+        """Children ``first, ..., stop - 1`` (made by :meth:`make`): each a new program, or its
+        first parent unchanged."""
+        # Read as lists once per stretch: numpy scalar indexing per child cost more than the
+        # kernel that made the children.
+        changed = self._changed[first:stop].tolist()
+        offsets = self._out_offsets[first:stop + 1].tolist()
+        parents = self._parents[2 * first:2 * stop:2].tolist()
+        codes, constants, function_set = self._out_codes, self._out_constants, self._function_set
+        return [
+            Program(codes[offsets[j]:offsets[j + 1]], constants[offsets[j]:offsets[j + 1]],
+                    function_set, validate=False)
+            if changed[j] else self._programs[parents[j]]
+            for j in range(stop - first)
+        ]
 
 
 def random_tree_arrays(rng: np.random.Generator, depth: int, full: bool, binary: np.ndarray,

@@ -290,7 +290,7 @@ def _children(rng: np.random.Generator, config: EvolutionConfig, programs: list[
     k = 0
     while k < n_children:
         stop = compiled.make(rng, k)
-        children.extend(compiled.child(j) for j in range(k, stop))
+        children.extend(compiled.children(k, stop))
         if stop < n_children:
             children.append(_child(rng, config, programs, parents, stop, operations[stop]))
             compiled.skip(stop)
