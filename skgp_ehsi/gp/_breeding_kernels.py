@@ -57,7 +57,8 @@ def _random_node(rng, functions, n_functions, terminals, n_terminals,
 
 
 @njit(cache=True, nogil=True)
-def _subtree_end(arities, start):  # pragma: no cover - compiled
+def subtree_end(arities, start):  # pragma: no cover - compiled
+    """One past the last node of the subtree rooted at ``start`` (``Program.subtree_end``)."""
     open_slots, end = 1, start
     while open_slots:
         open_slots += arities[end] - 1
@@ -121,10 +122,10 @@ def crossovers(rng, codes, constants, offsets, code_arities, parents, operations
         for _ in range(max_retries):
             start = _random_node(rng, parent_functions, p_functions, parent_terminals,
                                  p_terminals, p_function)
-            end = _subtree_end(parent_arities, start)
+            end = subtree_end(parent_arities, start)
             donor_start = _random_node(rng, other_functions, o_functions, other_terminals,
                                        o_terminals, p_function)
-            donor_end = _subtree_end(other_arities, donor_start)
+            donor_end = subtree_end(other_arities, donor_start)
             donor_depth = (_max(other_depths, donor_start, donor_end)
                            - other_depths[donor_start] + 1)
             if parent_depths[start] - 1 + donor_depth > max_depth:

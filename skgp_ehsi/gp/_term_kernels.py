@@ -11,23 +11,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ._breeding_kernels import subtree_end
+
 _CONSTANT = -1  # program.CONSTANT
-
-
-@njit(inline="always")
-def _subtree_end(arities, start):  # pragma: no cover - compiled
-    open_slots, end = 1, start
-    while open_slots:
-        open_slots += arities[end] - 1
-        end += 1
-    return end
 
 
 @njit(inline="always")
 def _stripped(codes, arities, start, end, mul, div):  # pragma: no cover - compiled
     """The range without the constant factors and divisors at its top."""
     while (codes[start] == mul or codes[start] == div) and end - start > 2:
-        middle = _subtree_end(arities, start + 1)
+        middle = subtree_end(arities, start + 1)
         if codes[start] == mul and codes[start + 1] == _CONSTANT:
             start = middle
         elif codes[middle] == _CONSTANT and middle + 1 == end:
@@ -56,7 +49,7 @@ def term_ranges(codes, arities, add, sub, mul, div, max_terms):  # pragma: no co
         if k == n_terms:
             break
         start, end = starts[k], ends[k]
-        middle = _subtree_end(arities, start + 1)
+        middle = subtree_end(arities, start + 1)
         left_start, left_end = _stripped(codes, arities, start + 1, middle, mul, div)
         right_start, right_end = _stripped(codes, arities, middle, end, mul, div)
         for j in range(n_terms, k + 1, -1):  # room for the right half after the left one
