@@ -415,7 +415,10 @@ class Tape:
                         continue
                     row = row_of.get(kid)
                     if row is None:
-                        adjoint[kid] = upstream * partial
+                        # Through a sum the adjoint passes unchanged: x * 1.0 is x, bit for
+                        # bit, so the product and its array are skipped.
+                        adjoint[kid] = (upstream if partial.__class__ is float and partial == 1.0
+                                        else upstream * partial)
                     else:
                         np.multiply(upstream, partial, out=rows[row])
                         written[row] = True
