@@ -156,6 +156,41 @@ def _sign(x):  # pragma: no cover - compiled
     return x if x != x else 0.0
 
 
+@njit(inline="always")
+def _unary_partial(op, x, v):  # pragma: no cover - compiled
+    """The derivative of a unary primitive (other than neg, square and tanh) at ``x``, whose
+    value there is ``v``."""
+    if op == _INV:
+        return -v * v if abs(x) >= PROTECTION_THRESHOLD else 0.0
+    if op == _SQRT:
+        return _sign(x) * 0.5 / v if v > 0 else 0.0
+    if op == _LOG:
+        return 1.0 / x if abs(x) >= PROTECTION_THRESHOLD else 0.0
+    if op == _EXP:
+        return v if x < EXP_CLIP else 0.0
+    if op == _SIN:
+        return np.cos(x)
+    if op == _COS:
+        return -np.sin(x)
+    if op == _ABS:
+        return _sign(x)
+    if op == _SAT:
+        return 1.0 if abs(x) < 1.0 else 0.0
+    return 1.0 if abs(x) > 1.0 else 0.0
+
+
+@njit(inline="always")
+def _scaled_into(into, upstream, factor, m):  # pragma: no cover - compiled
+    for k in range(m):
+        into[k] = upstream[k] * factor
+
+
+@njit(inline="always")
+def _product_into(into, upstream, other, m):  # pragma: no cover - compiled
+    for k in range(m):
+        into[k] = upstream[k] * other[k]
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def tape_jacobian(ops, children, depends, constant_rows, values, adjoint, out,
                   first_row):  # pragma: no cover - compiled
@@ -178,60 +213,44 @@ def tape_jacobian(ops, children, depends, constant_rows, values, adjoint, out,
         a, b = children[i, 0], children[i, 1]
         left = depends[a]
         right = b >= 0 and depends[b]
-        if op == _ADD:
-            for k in range(m):
-                if left:
-                    adjoint[a, k] = adjoint[i, k] * 1.0
-                if right:
-                    adjoint[b, k] = adjoint[i, k] * 1.0
-        elif op == _SUB:
-            for k in range(m):
-                if left:
-                    adjoint[a, k] = adjoint[i, k] * 1.0
-                if right:
-                    adjoint[b, k] = adjoint[i, k] * -1.0
+        # Row views and one store per loop: loops the compiler vectorises (with the two
+        # stores and both tests inside, it did not).
+        upstream = adjoint[i]
+        if op in (_ADD, _SUB):
+            if left:
+                _scaled_into(adjoint[a], upstream, 1.0, m)
+            if right:
+                _scaled_into(adjoint[b], upstream, 1.0 if op == _ADD else -1.0, m)
         elif op == _MUL:
-            for k in range(m):
-                if left:
-                    adjoint[a, k] = adjoint[i, k] * values[b, k]
-                if right:
-                    adjoint[b, k] = adjoint[i, k] * values[a, k]
+            if left:
+                _product_into(adjoint[a], upstream, values[b], m)
+            if right:
+                _product_into(adjoint[b], upstream, values[a], m)
         elif op == _DIV:
-            for k in range(m):
-                d = values[b, k]
-                safe = abs(d) >= PROTECTION_THRESHOLD
-                if left:
-                    adjoint[a, k] = adjoint[i, k] * (1.0 / d if safe else 0.0)
-                if right:
-                    adjoint[b, k] = adjoint[i, k] * (-values[i, k] / d if safe else 0.0)
+            d, quotient = values[b], values[i]
+            if left:
+                into = adjoint[a]
+                for k in range(m):
+                    into[k] = upstream[k] * (1.0 / d[k] if abs(d[k]) >= PROTECTION_THRESHOLD
+                                             else 0.0)
+            if right:
+                into = adjoint[b]
+                for k in range(m):
+                    into[k] = upstream[k] * (-quotient[k] / d[k]
+                                             if abs(d[k]) >= PROTECTION_THRESHOLD else 0.0)
         else:
-            for k in range(m):
-                x, v = values[a, k], values[i, k]
-                if op == _INV:
-                    partial = -v * v if abs(x) >= PROTECTION_THRESHOLD else 0.0
-                elif op == _NEG:
-                    partial = -1.0
-                elif op == _SQUARE:
-                    partial = 2.0 * x
-                elif op == _SQRT:
-                    partial = _sign(x) * 0.5 / v if v > 0 else 0.0
-                elif op == _LOG:
-                    partial = 1.0 / x if abs(x) >= PROTECTION_THRESHOLD else 0.0
-                elif op == _EXP:
-                    partial = v if x < EXP_CLIP else 0.0
-                elif op == _SIN:
-                    partial = np.cos(x)
-                elif op == _COS:
-                    partial = -np.sin(x)
-                elif op == _TANH:
-                    partial = 1.0 - v * v
-                elif op == _ABS:
-                    partial = _sign(x)
-                elif op == _SAT:
-                    partial = 1.0 if abs(x) < 1.0 else 0.0
-                else:
-                    partial = 1.0 if abs(x) > 1.0 else 0.0
-                adjoint[a, k] = adjoint[i, k] * partial
+            x, v, into = values[a], values[i], adjoint[a]
+            if op == _NEG:
+                _scaled_into(into, upstream, -1.0, m)
+            elif op == _SQUARE:
+                for k in range(m):
+                    into[k] = upstream[k] * (2.0 * x[k])
+            elif op == _TANH:
+                for k in range(m):
+                    into[k] = upstream[k] * (1.0 - v[k] * v[k])
+            else:
+                for k in range(m):
+                    into[k] = upstream[k] * _unary_partial(op, x[k], v[k])
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -256,17 +275,22 @@ def _jacobian(ops, children, depends, constant_rows, root_w, theta, offset, valu
     are zero, so that they stop those moves rather than poison the solve."""
     b = theta[1] if offset else 1.0
     tape_jacobian(ops, children, depends, constant_rows, values, adjoint, J, offset)
-    for k in range(root_w.size):
-        if offset:
+    m = root_w.size
+    if offset:
+        output = values[0]
+        for k in range(m):
             J[0, k] = root_w[k]
-            J[1, k] = root_w[k] * values[0, k]
-        scaled_weight = b * root_w[k]
-        for j in range(offset, J.shape[0]):
-            J[j, k] = J[j, k] * scaled_weight
+            J[1, k] = root_w[k] * output[k]
+    # Row by row (the samples contiguous), so that the loops vectorise.
+    for j in range(offset, J.shape[0]):
+        row = J[j]
+        for k in range(m):
+            row[k] = row[k] * (b * root_w[k])
     for j in range(J.shape[0]):
-        for k in range(root_w.size):
-            if not np.isfinite(J[j, k]):
-                J[j, k] = 0.0
+        row = J[j]
+        for k in range(m):
+            if not np.isfinite(row[k]):
+                row[k] = 0.0
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
