@@ -80,6 +80,25 @@ def copy_features(rows, first, n, work):  # pragma: no cover - compiled
             work[f, k] = rows[f, first + k]
 
 
+@njit(inline="always", nogil=True, error_model="numpy")
+def _binary(op, first, second, into, n):  # pragma: no cover - compiled
+    """``into[:n] = first op second`` for add, sub, mul and the protected div."""
+    if op == _ADD:
+        for k in range(n):
+            into[k] = first[k] + second[k]
+    elif op == _SUB:
+        for k in range(n):
+            into[k] = first[k] - second[k]
+    elif op == _MUL:
+        for k in range(n):
+            into[k] = first[k] * second[k]
+    else:
+        for k in range(n):
+            d = second[k]
+            # "not |d| >= threshold": NaN counts as unsafe, as in numpy's
+            into[k] = first[k] / d if abs(d) >= PROTECTION_THRESHOLD else 1.0
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def run(ops, constants, begin, end, work, n_features, n, slots):  # pragma: no cover - compiled
     """One program (codes ``begin:end``) on ``n`` samples whose features are rows
@@ -110,20 +129,14 @@ def run(ops, constants, begin, end, work, n_features, n, slots):  # pragma: no c
             a, b = slots[top - 1], slots[top - 2]
             out = n_features + top - 2
             slots[top - 2] = out
-            if op == _ADD:
-                for k in range(n):
-                    work[out, k] = work[a, k] + work[b, k]
-            elif op == _SUB:
-                for k in range(n):
-                    work[out, k] = work[a, k] - work[b, k]
-            elif op == _MUL:
-                for k in range(n):
-                    work[out, k] = work[a, k] * work[b, k]
+            # Where the result overwrites the second argument (out == b), one view stands for
+            # both, so the compiler knows they are the same row: its overlap check between two
+            # views of one row failed, and the loop ran scalar.
+            first, into = work[a], work[out]
+            if b == out:
+                _binary(op, first, into, into, n)
             else:
-                for k in range(n):
-                    d = work[b, k]
-                    # "not |d| >= threshold": NaN counts as unsafe, as in numpy's
-                    work[out, k] = work[a, k] / d if abs(d) >= PROTECTION_THRESHOLD else 1.0
+                _binary(op, first, work[b], into, n)
             top -= 1
             continue
         # Unary: in place, on a copy of the argument if it is a feature's row (loops that
