@@ -128,7 +128,7 @@ def _score_kernels():
 def sums_like_numpy() -> bool:
     """Does :func:`score_rows`'s pairwise sum give ``np.add.reduce``'s bits with this numpy?
     Checked once per process, on lengths around its block boundaries and beyond 8,192 values
-    (numpy 1.24 sums longer rows in buffers of that size: there the answer is no)."""
+    (with numpy 1.24.4 the sums of 8,193 and more values differ: there the answer is no)."""
     kernels = _score_kernels()
     rng = np.random.default_rng(0)
     for n in (1, 7, 8, 9, 127, 128, 129, 255, 256, 257, 1000, 2001, 8193, 20001):

@@ -184,6 +184,8 @@ def weighted_program(
     """
     function_set = program.function_set
     add, _, mul, _ = _sum_codes(function_set)
+    if add < 0 or mul < 0:  # as function_set.code says it
+        raise KeyError("add" if add < 0 else "mul")
     pieces = [(s, e, float(w)) for (s, e), w in zip(bases, weights, strict=True) if w != 0.0]
     if not pieces:
         return Program([CONSTANT], [float(intercept)], function_set, validate=False)

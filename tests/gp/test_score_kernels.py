@@ -7,7 +7,7 @@ from skgp_ehsi.gp.fitness import BUILTIN_METRICS, Target, score_block
 
 pytestmark = pytest.mark.needs_numba
 
-# Up to 8,192: numpy 1.24 sums longer rows buffer by buffer (where sums_like_numpy() then
+# Up to 8,192: with numpy 1.24.4 longer sums differ (where sums_like_numpy() then
 # turns the kernel off; the scores below still match, through numpy's path).
 LENGTHS = [*range(1, 140), 255, 256, 257, 1000, 1023, 2000, 4097, 8192]
 
