@@ -131,10 +131,14 @@ def sums_like_numpy() -> bool:
     (with numpy 1.24.4 the sums of 8,193 and more values differ: there the answer is no)."""
     kernels = _score_kernels()
     rng = np.random.default_rng(0)
-    for n in (1, 7, 8, 9, 127, 128, 129, 255, 256, 257, 1000, 2001, 8193, 20001):
-        values = rng.normal(size=n) * 10.0 ** rng.integers(-8, 9, n)
-        if kernels.pairwise_sum(values, 0, n) != np.add.reduce(values):
-            return False
+    # Several arrays per length, of widely spread magnitudes: one sum in another order can
+    # still round to the same bits (with numpy 1.24.4 about a third of them did).
+    for n in (1, 7, 8, 9, 127, 128, 129, 255, 256, 257, 1000, 2001, 8193, 9000, 16385,
+              20001):
+        for _ in range(4):
+            values = rng.normal(size=n) * 10.0 ** rng.integers(-12, 13, n)
+            if kernels.pairwise_sum(values, 0, n) != np.add.reduce(values):
+                return False
     return True
 
 

@@ -5,6 +5,8 @@ engine must say so by name, and ``engine="auto"`` must fall back to numpy: both 
 either way.
 """
 
+import ctypes
+import ctypes.util
 import dataclasses
 import os
 import subprocess
@@ -39,6 +41,51 @@ def _inputs(n=700, seed=0):
 
 
 TRANSCENDENTAL = ("tanh", "exp", "log", "sin", "cos", "sqrt")
+
+
+class _CLibraryNumpy:
+    """numpy, but with the C library's exp, log, sin and cos: the functions the compiled engine
+    calls. numpy builds may use kernels of their own that differ by some ulp (numpy 1.24 on
+    an AVX-512 CPU: exp(50) and log(e) one ulp off), so the numpy engine's outputs are
+    compared with the compiled ones on the functions both engines document."""
+
+    def __init__(self):
+        library = ctypes.CDLL(ctypes.util.find_library("m"))
+        for name in ("exp", "log", "sin", "cos"):
+            function = getattr(library, name)
+            function.restype, function.argtypes = ctypes.c_double, [ctypes.c_double]
+            setattr(self, name, self._elementwise(np.frompyfunc(function, 1, 1)))
+
+    @staticmethod
+    def _elementwise(ufunc):
+        def apply(x, out=None, **_):
+            result = np.asarray(ufunc(np.asarray(x, dtype=np.float64)), dtype=np.float64)
+            if out is None:
+                return result if result.ndim else float(result)
+            out[...] = result
+            return out
+        return apply
+
+    def __getattr__(self, name):
+        return getattr(np, name)
+
+
+@pytest.fixture
+def c_library_reference(monkeypatch):
+    """The numpy engine (evaluator, tape and primitives) on the C library's functions."""
+    replacement = _CLibraryNumpy()
+    # From sys.modules: skgp_ehsi.gp exports a function named evaluate.
+    for module in ("skgp_ehsi.gp.evaluate", "skgp_ehsi.gp.primitives"):
+        monkeypatch.setattr(sys.modules[module], "np", replacement)
+    # sin and cos are numpy's ufuncs themselves, which the evaluator runs as its kernels.
+    ufuncs = {np.sin: replacement.sin, np.cos: replacement.cos}
+    table = Evaluator._table
+
+    def c_library_table(self, function_set):
+        return [(arity, ufuncs.get(kernel, kernel), ufuncs.get(function, function))
+                for arity, kernel, function in table(self, function_set)]
+
+    monkeypatch.setattr(Evaluator, "_table", c_library_table)
 
 
 def _nudged(program, rng):
@@ -129,7 +176,7 @@ def test_tanh_is_within_two_ulp_of_numpys_everywhere():
 
 @pytest.mark.needs_numba
 @pytest.mark.parametrize("seed", range(40))
-def test_random_programs_agree_with_the_numpy_engine(seed):
+def test_random_programs_agree_with_the_numpy_engine(seed, c_library_reference):
     rng = np.random.default_rng(seed)
     rows = feature_rows(_inputs(seed=seed))
     programs = [random_tree(rng, int(rng.integers(2, 8)), "grow", ALL,
@@ -147,7 +194,7 @@ def test_random_programs_agree_with_the_numpy_engine(seed):
 
 
 @pytest.mark.needs_numba
-def test_every_primitive_at_its_edges():
+def test_every_primitive_at_its_edges(c_library_reference):
     edges = np.array([0.0, -0.0, 1e-7, -1e-7, 1e-6, -1e-6, 49.9, 50.0, 50.1, 710.0, -710.0,
                       1e300, -1e300, np.inf, -np.inf, np.nan, 3.0, -3.0])
     rows = np.vstack([edges, edges[::-1]])
@@ -378,7 +425,7 @@ def test_the_compiled_tape_is_the_numpy_one_bit_for_bit_without_transcendentals(
 @pytest.mark.parametrize("seed", range(20))
 @pytest.mark.parametrize("edges", [False, True])
 def test_the_compiled_tape_evaluates_as_the_compiled_engine_and_differentiates_as_numpy(
-        seed, edges):
+        seed, edges, c_library_reference):
     """Every primitive: the outputs are the compiled evaluator's bits; the derivatives agree
     with the numpy tape's on which are finite and within 1e-9 relative, or 1e-12 of their row's
     largest where a saturated tanh (1 - tanh(x)^2 near 0) amplifies its last bits. Measured on

@@ -2,6 +2,8 @@
 stepping and interval bounds (numba comes with the test extra; where it is missing, the
 ``needs_numba`` mark skips these)."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -88,7 +90,7 @@ def test_protected_operations_give_their_documented_values(kernels):
     np.testing.assert_array_equal(values[0], [1.0, 1.0, 1.0, 3e6, 60.0, -3e6])
     np.testing.assert_array_equal(values[1], [1.0, 1.0, 1.0, 1e6, 1.0, -1e6])
     np.testing.assert_array_equal(values[2][:3], [0.0, 0.0, 0.0])
-    assert values[3][4] == np.exp(EXP_CLIP)  # clipped, not e^60
+    assert values[3][4] == math.exp(EXP_CLIP)  # clipped, not e^60 (the C library's exp)
     assert np.all(np.isfinite(values[:2]))
 
 
@@ -208,7 +210,7 @@ def test_the_derivative_follows_the_speed_filter(kernels):
     ("x1 / x0", ([-2.0, 1.0], [3.0, 2.0]), (-np.inf, np.inf)),
     ("x1 / x0", ([1e-8, 1.0], [2e-8, 2.0]), (1.0, 1.0)),
     ("x1 / x0", ([0.5, 1.0], [2.0, 2.0]), (0.5, 4.0)),
-    ("exp(x0)", ([0.0, 0.0], [100.0, 0.0]), (1.0, float(np.exp(EXP_CLIP)))),
+    ("exp(x0)", ([0.0, 0.0], [100.0, 0.0]), (1.0, math.exp(EXP_CLIP))),
     ("log(x0)", ([-1e-8, 0.0], [5e-7, 0.0]), (-np.inf, np.inf)),
     ("log(x0)", ([1e-8, 0.0], [5e-7, 0.0]), (0.0, 0.0)),
     ("sat(x0) + sin(x1)", ([-5.0, -9.0], [0.5, 9.0]), (-2.0, 1.5)),

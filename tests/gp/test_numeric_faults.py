@@ -63,7 +63,7 @@ PROTECTED = [
     ("log", (0.0,), 0.0),
     ("log", (-TINY,), 0.0),
     ("log", (-1.0,), 0.0),
-    ("log", (-np.e,), 1.0),
+    ("log", (-np.e,), np.log(np.e)),  # 1.0, or one ulp below where numpy has its own log
     ("log", (1e300,), np.log(1e300)),
     ("log", (np.inf,), np.inf),
     ("log", (np.nan,), 0.0),  # as gplearn: NaN fails the threshold test
