@@ -34,6 +34,7 @@ from ._kernels import (
     _SQUARE,
     _SUB,
     _TANH,
+    _binary,
     _saturate,
     _tanh,
 )
@@ -91,20 +92,7 @@ def tape_forward(ops, constants, children, depends, every_node, rows,
             continue
         x = values[children[i, 0]]
         if op <= _DIV:
-            z = values[children[i, 1]]
-            if op == _ADD:
-                for k in range(m):
-                    out[k] = x[k] + z[k]
-            elif op == _SUB:
-                for k in range(m):
-                    out[k] = x[k] - z[k]
-            elif op == _MUL:
-                for k in range(m):
-                    out[k] = x[k] * z[k]
-            else:
-                for k in range(m):
-                    d = z[k]
-                    out[k] = x[k] / d if abs(d) >= PROTECTION_THRESHOLD else 1.0
+            _binary(op, x, values[children[i, 1]], out, m)
         elif op == _INV:
             for k in range(m):
                 d = x[k]
@@ -185,12 +173,6 @@ def _scaled_into(into, upstream, factor, m):  # pragma: no cover - compiled
         into[k] = upstream[k] * factor
 
 
-@njit(inline="always")
-def _product_into(into, upstream, other, m):  # pragma: no cover - compiled
-    for k in range(m):
-        into[k] = upstream[k] * other[k]
-
-
 @njit(cache=True, nogil=True, error_model="numpy")
 def tape_jacobian(ops, children, depends, constant_rows, values, adjoint, out,
                   first_row):  # pragma: no cover - compiled
@@ -223,9 +205,9 @@ def tape_jacobian(ops, children, depends, constant_rows, values, adjoint, out,
                 _scaled_into(adjoint[b], upstream, 1.0 if op == _ADD else -1.0, m)
         elif op == _MUL:
             if left:
-                _product_into(adjoint[a], upstream, values[b], m)
+                _binary(_MUL, upstream, values[b], adjoint[a], m)
             if right:
-                _product_into(adjoint[b], upstream, values[a], m)
+                _binary(_MUL, upstream, values[a], adjoint[b], m)
         elif op == _DIV:
             d, quotient = values[b], values[i]
             if left:
