@@ -17,7 +17,7 @@ from . import tools
 from .recovery import is_recovered
 
 
-def _score(fitted, problem, X_test, y_test, settings) -> dict:
+def score(fitted, problem, X_test, y_test, settings) -> dict:
     with np.errstate(all="ignore"):
         prediction = np.asarray(fitted.predict(X_test), dtype=float)
     r2 = float(r2_score(y_test, prediction)) if np.all(np.isfinite(prediction)) else -np.inf
@@ -50,7 +50,7 @@ def run(settings: dict) -> list[dict]:
                                    functions=problem.functions, seed=seed)
                 rows.append({"budget": "evaluations", "problem": problem.name,
                              "family": problem.family, "noise": problem.noise, "tool": tool,
-                             "seed": seed, **_score(fitted, problem, X_test, y_test, settings)})
+                             "seed": seed, **score(fitted, problem, X_test, y_test, settings)})
                 if settings["time_budget"] and seed in settings["seeds"][
                         : settings["time_budget_seeds"]]:
                     fitted = tools.fit_for_time(
@@ -61,6 +61,6 @@ def run(settings: dict) -> list[dict]:
                     rows.append({"budget": "time", "problem": problem.name,
                                  "family": problem.family, "noise": problem.noise,
                                  "tool": tool, "seed": seed,
-                                 **_score(fitted, problem, X_test, y_test, settings)})
+                                 **score(fitted, problem, X_test, y_test, settings)})
         settings["log"](f"accuracy {problem.name} done")
     return rows

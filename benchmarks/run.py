@@ -75,6 +75,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--tools", default=",".join(tools.TOOLS),
                         help="comma-separated subset of " + ", ".join(tools.TOOLS))
     parser.add_argument("--seeds", help="comma-separated seeds (default 0,1; quick 0)")
+    parser.add_argument("--engine", choices=("numpy", "compiled", "auto"),
+                        help="skgp_ehsi's engine in every family (default: GPRegressor's)")
     parser.add_argument("--population", type=int)
     parser.add_argument("--generations", type=int)
     parser.add_argument("--problems", help="problem names or families (nguyen, keijzer, "
@@ -111,6 +113,7 @@ def settings_from(args) -> dict:
         settings["time_budget"] = args.time_budget
     if args.recovery_seconds is not None:
         settings["recovery_seconds"] = args.recovery_seconds
+    settings["engine"] = args.engine
     if args.scaling_samples:
         settings["scaling_samples"] = [int(float(v)) for v in args.scaling_samples.split(",")]
     wanted = set(args.tools.split(","))
@@ -133,7 +136,10 @@ def main(argv=None) -> dict[str, pd.DataFrame]:
             print(f"[{time.perf_counter() - started:7.1f} s] {message}", flush=True)
 
     settings["log"] = log
+    # Set on every call, so that one run's engine does not leak into the next in-process.
+    tools.SKGP_OPTIONS = {"engine": settings["engine"]} if settings["engine"] else {}
     info = machine()
+    info["skgp_ehsi_engine"] = settings["engine"] or "GPRegressor's default"
     if settings["missing"]:
         log("not installed, skipped: " + ", ".join(settings["missing"])
             + ' (pip install -e ".[bench]")')

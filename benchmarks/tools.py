@@ -17,6 +17,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 TOOLS = ("skgp_ehsi", "gplearn", "pyoperon")
+#: Options every skgp_ehsi fit gets unless the caller's own override them (``benchmarks.run
+#: --engine`` puts the engine here).
+SKGP_OPTIONS: dict = {}
 
 
 @dataclass
@@ -74,7 +77,7 @@ def _skgp(population, generations, functions, seed, options):
 
     return GPRegressor(
         population_size=population, generations=generations, function_set=tuple(functions),
-        random_state=seed, n_jobs=1, **options,
+        random_state=seed, n_jobs=1, **{**SKGP_OPTIONS, **options},
     )
 
 

@@ -38,3 +38,33 @@ def test_quick_run_writes_every_result(tmp_path, without_competitors, monkeypatc
     accuracy = tables["accuracy"]
     assert set(accuracy["budget"]) == {"evaluations", "time"}
     assert accuracy["test_r2"].between(-1e9, 1).all()
+
+
+def test_engine_reaches_every_skgp_fit_and_does_not_leak(tmp_path, without_competitors,
+                                                         monkeypatch):
+    engines = []
+    real_fit = tools.fit
+
+    def recording_fit(tool, X, y, **kwargs):
+        fitted = real_fit(tool, X, y, **kwargs)
+        engines.append(fitted.model.engine)
+        return fitted
+
+    monkeypatch.setattr(tools, "fit", recording_fit)
+    arguments = ["--quick", "--families", "throughput", "--out", str(tmp_path), "--quiet",
+                 "--fresh"]
+    run.main([*arguments, "--engine", "auto"])
+    assert engines and set(engines) == {"auto"}
+    assert "skgp_ehsi_engine: auto" in (tmp_path / "results.md").read_text()
+    engines.clear()
+    run.main(arguments)
+    assert engines and set(engines) == {"numpy"}  # GPRegressor's default again
+    assert tools.SKGP_OPTIONS == {}
+
+
+def test_scaling_child_fits_skgp_on_the_engine_it_is_given():
+    from benchmarks import scaling
+
+    row = scaling._child("skgp_ehsi", 200, 10, 1, 0, "numpy")
+    assert row["engine"] == "numpy" and row["peak_rss_mib"] >= row["baseline_rss_mib"]
+    assert scaling._child("skgp_ehsi", 200, 10, 1, 0)["engine"] == "-"
