@@ -104,6 +104,8 @@ SETTINGS = {
     # Runge-Kutta (docs/system_identification.md); the records have no time column, so time
     # counts samples.
     "continuous": {"target": "derivative"},
+    # The numpy engine (the reference), to time the compiled one against it side by side.
+    "numpy_engine": {"engine": "numpy"},
     "single_tree": {"engine": "compiled", "output_lags": 0, "input_lags": 0, "max_terms": 1,
                     "refine_by_free_run": False},
 }
