@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from dataclasses import replace
 from functools import partial
 from numbers import Integral, Real
 from typing import ClassVar
@@ -124,7 +125,10 @@ class GPSystemIdentifier(LinearModelsMixin, RegressorMixin, BaseEstimator):
         :mod:`skgp_ehsi.gp.schedule`); 0 simulates from the start. Ignored for ``"one_step"``.
     divergence_margin : float, default=1.0
         During fitting a trajectory leaving the measured output range widened by this many
-        ranges on each side is diverged, and its program gets the worst loss.
+        ranges on each side is diverged, and its program gets the worst loss. With
+        ``singularity_check``, the interval check bounds programs on that widened range of the
+        output, its derivatives and its lags (the inputs keep their measured range), since a
+        free run may take them there.
     one_step_weight : float in [0, 1), default=0.0
         Blend after the switch: the loss is ``(1 - w) E_sim / P_sim + w E_1 / P_1``, the
         simulation and one-step errors each relative to persistence's. 0 is pure simulation
@@ -450,7 +454,8 @@ engine, random_state, verbose
         # Constants are fitted on the numpy tape on either engine: the compiled tape is as good
         # over 60 seeds (benchmarks/constant_fit.md) but fails the suite's simulation-error
         # claim on the seeds that claim names (docs/system_identification.md).
-        config = build_config(self.get_params(deep=False), layout.n_features)
+        config = replace(build_config(self.get_params(deep=False), layout.n_features),
+                         box_margins=self._box_margins(layout))
         seeds = check_random_state(self.random_state).randint(2**31 - 1, size=self.n_outputs_)
         scale = max(float(np.max(np.abs(np.concatenate(records.outputs)))), 1.0)
         # predict() stops a trajectory where the dynamics module's free run does.
@@ -520,6 +525,18 @@ engine, random_state, verbose
         speeds = [speed for speed, _, _ in chosen]
         speed = "derived" if "derived" in speeds else speeds[0]
         return speed, max(p for _, p, _ in chosen), max(q for _, _, q in chosen)
+
+    def _box_margins(self, layout: SimulationLayout) -> tuple[float, ...]:
+        """The singularity check's reach beyond the training range, per regressor: a free run
+        may take the output, its derivatives and its lags ``divergence_margin`` ranges past
+        what was measured before it counts as diverged, so a model must be bounded there too
+        (a term ``u / y`` with the measured ``y`` above zero has a pole once a run goes below
+        it); the inputs stay in their measured range."""
+        if not self.singularity_check:
+            return ()
+        margins = np.zeros(layout.n_features)
+        margins[layout.state_slots] = self.divergence_margin
+        return tuple(margins.tolist())
 
     def _layout(self, output_lags=None, input_lags=None, *, speed="fitted") -> SimulationLayout:
         n_derivatives = self._n_derivatives(self.speed_ if speed == "fitted" else speed)

@@ -202,7 +202,8 @@ def test_simulation_error_simulates_the_training_record_better_than_one_step():
     assert medians["multiple_shooting"] < 0.85 * medians["one_step"], medians
 
 
-def test_the_reported_model_has_no_pole_on_the_training_regressors(first_order_plant):
+def test_the_reported_model_has_no_pole_where_a_free_run_may_take_its_states(
+        first_order_plant):
     from skgp_ehsi.gp.intervals import is_bounded
 
     u, y = first_order_plant(seed=1, n_steps=30)
@@ -214,6 +215,24 @@ def test_the_reported_model_has_no_pole_on_the_training_regressors(first_order_p
     lows, highs = np.array([y.min(), u.min()]), np.array([y.max(), u.max()])
     assert model.feature_names_[0] == ["y", "u0"]
     assert is_bounded(model.program_, lows, highs), model.expression_
+    # The output's range widened by divergence_margin ranges, where fitting lets a run go.
+    reach = np.array([model.divergence_margin * np.ptp(y), 0.0])
+    assert is_bounded(model.program_, lows - reach, highs + reach), model.expression_
+
+
+def test_the_singularity_check_reaches_past_the_states_measured_range_only():
+    from skgp_ehsi.dynamics import speed_step
+    from skgp_ehsi.gp.simulation import SimulationLayout
+
+    model = GPSystemIdentifier(divergence_margin=0.5)
+    layout = SimulationLayout(n_inputs=2, output_lags=1, input_lags=1, n_derivatives=1,
+                              derivative_step=speed_step)
+    names = ["y", "y_speed", "u0", "u1", "y_lag1", "u0_lag1", "u1_lag1"]
+    assert layout.n_features == len(names)
+    margins = dict(zip(names, model._box_margins(layout), strict=True))
+    assert margins == {"y": 0.5, "y_speed": 0.5, "u0": 0.0, "u1": 0.0, "y_lag1": 0.5,
+                       "u0_lag1": 0.0, "u1_lag1": 0.0}
+    assert GPSystemIdentifier(singularity_check=False)._box_margins(layout) == ()
 
 
 # -- inputs that would leak the output, records that contradict the model ----------------------

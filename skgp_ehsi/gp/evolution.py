@@ -63,6 +63,9 @@ class EvolutionConfig:
     engine: str = "numpy"  # "numpy" or "compiled" (gp.compiled, for one-step scoring)
     max_terms: int = 1  # above 1: linear-in-parameters models over that many terms (gp.terms)
     constant_fit_engine: str = "numpy"  # the tape that fits constants (gp.parallel.ScoreSettings)
+    # Per feature, how far (times its training range, on each side) the singularity check's
+    # box reaches beyond the training range; empty: the training box.
+    box_margins: tuple[float, ...] = ()
 
     @property
     def terminals(self) -> TerminalSpec:
@@ -255,7 +258,10 @@ def _initial_state(
 
 
 def _input_box(config: EvolutionConfig, data: FitData) -> InputBox | None:
-    return InputBox.of_rows(data.rows, config.engine) if config.singularity_check else None
+    if not config.singularity_check:
+        return None
+    box = InputBox.of_rows(data.rows, config.engine)
+    return box.widened(config.box_margins) if config.box_margins else box
 
 
 def _child(rng: np.random.Generator, config: EvolutionConfig, programs: list[Program],

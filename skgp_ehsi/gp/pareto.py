@@ -30,6 +30,12 @@ class InputBox:
         """The box of feature rows (n_features, n_samples)."""
         return cls(np.min(rows, axis=1), np.max(rows, axis=1), engine)
 
+    def widened(self, margins: Sequence[float]) -> InputBox:
+        """The box with input ``i``'s range extended by ``margins[i]`` times itself on each
+        side (a free run's states may leave the range they were measured in)."""
+        extra = np.asarray(margins, dtype=float) * (self.highs - self.lows)
+        return InputBox(self.lows - extra, self.highs + extra, self.engine)
+
     def admits(self, program: Program) -> bool:
         return is_bounded(program, self.lows, self.highs, self.engine)
 

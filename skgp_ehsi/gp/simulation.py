@@ -108,6 +108,13 @@ class SimulationLayout:
         """Row of the first output lag (the output lags are the ``output_lags`` rows from it)."""
         return 1 + self.n_derivatives + self.n_inputs
 
+    @property
+    def state_slots(self) -> np.ndarray:
+        """Rows a free run computes itself: the output, its derivatives and its lags (the
+        other rows are the inputs and their lags, which the record gives)."""
+        own = np.arange(1 + self.n_derivatives)
+        return np.concatenate([own, self.lag_slot + np.arange(self.output_lags)]).astype(np.int64)
+
 
 @dataclass(frozen=True)
 class Trajectory:

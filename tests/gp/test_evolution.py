@@ -126,3 +126,19 @@ def test_score_cache_returns_what_scoring_again_would(monkeypatch):
     again = [{k: v for k, v in row.items() if k not in skip} for row in fresh.history]
     assert keep == again
     assert cached.evaluations <= fresh.evaluations
+
+
+def test_box_margins_widen_the_box_the_front_is_checked_on():
+    rng = np.random.default_rng(0)
+    X = np.column_stack([rng.uniform(0.5, 1.0, 200), rng.uniform(-1, 1, 200),
+                         rng.uniform(-1, 1, 200)])
+    data = FitData(feature_rows(X), X[:, 1] / X[:, 0], np.ones(200))
+    pole = parse("x1 / x0")  # bounded while x0 stays in [0.5, 1]
+    small = {"population_size": 30, "generations": 2}
+    narrow = evolve(_config(**small), data, np.random.default_rng(1), seeds=[pole])
+    wide = evolve(_config(**small, box_margins=(2.0, 0.0, 0.0)), data,
+                  np.random.default_rng(1), seeds=[pole])
+    assert narrow.pareto.box.admits(pole) and not wide.pareto.box.admits(pole)
+    assert all(wide.pareto.box.admits(p) for p, *_ in wide.pareto.front())
+    np.testing.assert_allclose(wide.pareto.box.lows, [X[:, 0].min() - 2 * np.ptp(X[:, 0]),
+                                                      X[:, 1].min(), X[:, 2].min()])

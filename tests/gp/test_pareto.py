@@ -59,3 +59,15 @@ def test_an_empty_generation_changes_nothing():
     archive = ParetoArchive(BOX)
     archive.update([], np.array([]), np.array([]), np.array([]))
     assert archive.front() == []
+
+
+def test_a_widened_box_reaches_past_each_range_by_its_own_margin():
+    from skgp_ehsi.gp.parse import parse
+
+    box = InputBox(np.array([0.5, -1.0]), np.array([1.0, 3.0]))
+    wide = box.widened([1.0, 0.25])
+    np.testing.assert_array_equal(wide.lows, [0.0, -2.0])
+    np.testing.assert_array_equal(wide.highs, [1.5, 4.0])
+    # x1 / x0 has no pole while x0 stays in [0.5, 1], and one at 0 in the widened range.
+    assert box.admits(parse("x1 / x0")) and not wide.admits(parse("x1 / x0"))
+    assert wide.admits(parse("x0 / (x1 * x1 + 1)"))

@@ -233,3 +233,12 @@ def test_a_model_that_returns_one_value_for_every_segment_steps_them_all(n_deriv
                                          stop_on_divergence=False)
     np.testing.assert_array_equal(outputs[np.isfinite(outputs)], 0.5)
     assert data.n_segments > 1 and np.all(diverged_at == -1)
+
+
+def test_state_slots_are_the_output_its_derivatives_and_its_lags():
+    layout = SimulationLayout(n_inputs=2, output_lags=2, input_lags=1, n_derivatives=1,
+                              derivative_step=speed_step)
+    # Rows: y, y_speed, u0, u1, y_lag1, y_lag2, u0_lag1, u1_lag1.
+    assert layout.state_slots.tolist() == [0, 1, 4, 5]
+    assert sorted([*layout.state_slots, *layout.input_slots]) == list(range(8))
+    assert SimulationLayout(n_inputs=1).state_slots.tolist() == [0]
