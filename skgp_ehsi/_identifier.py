@@ -33,7 +33,7 @@ from ._common.results import (
     warn_if_poles,
 )
 from ._identification.linear import LinearModelsMixin
-from ._identification.orders import choose_structure
+from ._identification.orders import choose_structure, halves
 from ._identification.records import (
     check_initial_output,
     free_run,
@@ -46,6 +46,7 @@ from ._identification.records import (
 from ._identification.selection import (
     RANKINGS,
     SELECTION_RULES,
+    _blocked_cv_score,
     blocked_cv_folds,
     choose_model,
     split_tails,
@@ -437,8 +438,25 @@ engine, random_state, verbose
             )
         self.sampling_period_ = float(self.sampling_period or stamped or 1.0)
         per_speed = {speed: self._trajectories(records, speed) for speed in self._speeds()}
-        self.speed_, self.output_lags_, self.input_lags_ = self._orders(per_speed)
+        self.speed_, self.output_lags_, input_options = self._orders(per_speed)
         per_output = per_speed[self.speed_]
+        fits, self.structures_ = [], []
+        for input_lags in input_options:
+            self.input_lags_ = input_lags
+            fits.append(self._fit_structure(records, per_output))
+            self.structures_.append({"input_lags": input_lags, "blocked_cv_rms": fits[-1][0]})
+        # The lower blocked cross-validation error; at equal errors the smaller structure.
+        best = min(range(len(fits)), key=lambda k: (fits[k][0], k)) if len(fits) > 1 else 0
+        for name, value in fits[best][1].items():
+            setattr(self, name, value)
+        self.program_, self.expression_ = self.programs_[0], self.expressions_[0]
+        self.history_ = self.histories_[0]
+        return self
+
+    def _fit_structure(self, records, per_output) -> tuple[float, dict]:
+        """Evolve and choose every output's model with the lags set; returns the mean blocked
+        cross-validation free-run RMS of the chosen models (NaN with one structure) and the
+        learned attributes."""
         self.max_lag_ = max(self.output_lags_, self.input_lags_)
         for k, u in enumerate(records.inputs):
             if u.shape[0] < self.max_lag_ + 2:
@@ -463,6 +481,7 @@ engine, random_state, verbose
         self.programs_, self.expressions_, self.histories_, self.feature_names_ = [], [], [], []
         self.candidates_ = []
         baseline = self._baseline(config, layout)
+        scores = []
         for o, (names, trajectories) in enumerate(zip(all_names, per_output, strict=True)):
             held_out = None
             if self.validation_fraction is not None:
@@ -471,9 +490,17 @@ engine, random_state, verbose
             states = self._evolve(config, layout, trajectories, names, baseline, int(seeds[o]))
             self._keep(states, names, config, layout, trajectories, held_out, baseline,
                        int(seeds[o]))
-        self.program_, self.expression_ = self.programs_[0], self.expressions_[0]
-        self.history_ = self.histories_[0]
-        return self
+            if self._n_structures > 1:
+                folds = halves(trajectories, self.max_lag_)
+                band = output_band(trajectories, self.divergence_margin)
+                scores.append(np.inf if folds is None else _blocked_cv_score(
+                    self.programs_[-1], folds, layout, band, config.max_terms,
+                    self.refine_by_free_run, config.engine).rms)
+        learned = {name: getattr(self, name) for name in (
+            "max_lag_", "input_lags_", "_band", "programs_", "expressions_", "histories_",
+            "feature_names_", "candidates_", "best_error_", "n_generations_", "stop_reason_")
+            if hasattr(self, name)}
+        return (float(np.mean(scores)) if scores else np.nan), learned
 
     def _speeds(self) -> list:
         """The speed options tried: both for ``"auto"`` (only the derived speed carries an
@@ -503,8 +530,9 @@ engine, random_state, verbose
         fixed_output = None if self.output_lags == "auto" else self.output_lags
         fixed_input = None if self.input_lags == "auto" else self.input_lags
         self.orders_ = None
+        self._n_structures = 1
         if fixed_output is not None and fixed_input is not None and len(per_speed) == 1:
-            return next(iter(per_speed)), fixed_output, fixed_input
+            return next(iter(per_speed)), fixed_output, [fixed_input]
         chosen, tables = [], []
         for o in range(self.n_outputs_):
             structures = {}
@@ -524,7 +552,9 @@ engine, random_state, verbose
         # for it, and the largest lags any output asked for.
         speeds = [speed for speed, _, _ in chosen]
         speed = "derived" if "derived" in speeds else speeds[0]
-        return speed, max(p for _, p, _ in chosen), max(q for _, _, q in chosen)
+        options = sorted({max(q[0] for _, _, q in chosen), max(q[-1] for _, _, q in chosen)})
+        self._n_structures = len(options)
+        return speed, max(p for _, p, _ in chosen), options
 
     def _box_margins(self, layout: SimulationLayout) -> tuple[float, ...]:
         """The singularity check's reach beyond the training range, per regressor: a free run

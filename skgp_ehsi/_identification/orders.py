@@ -21,6 +21,7 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
+from ..gp.codes import feature_code
 from ..gp.output_error import simulation_sse
 from ..gp.parallel import basis_evaluator
 from ..gp.primitives import FunctionSet
@@ -43,14 +44,59 @@ ORDER_TOLERANCE = 0.05
 _LINEAR = FunctionSet.from_names(["add", "mul"])
 
 
-def _fit_linear(layout: SimulationLayout, fitted: Sequence[Trajectory],
-                engine: str) -> Program | None:
-    """The model linear in the layout's regressors, by one-step least squares; None if a
-    regressor is not finite or the rows are too few for its parameters."""
+def selected_products(rows, y, max_products):
+    n, n_samples = rows.shape
+    pairs = [(i, j) for i in range(n) for j in range(i, n)]
+    if max_products <= 0 or not pairs:
+        return []
+    with np.errstate(all="ignore"):
+        basis, _ = np.linalg.qr(np.vstack([np.ones(n_samples), rows]).T)
+        residual = y - basis @ (basis.T @ y)
+        candidates = np.array([rows[i] * rows[j] for i, j in pairs]).T
+        candidates -= basis @ (basis.T @ candidates)
+        penalty = 2.0 * np.log(len(pairs))
+        chosen = []
+        while len(chosen) < max_products:
+            norms = np.sum(candidates * candidates, axis=0)
+            usable = norms > 1e-12 * norms.max() if norms.size and norms.max() > 0 else norms > 0
+            if not usable.any():
+                break
+            gains = np.zeros(len(pairs))
+            gains[usable] = (candidates[:, usable].T @ residual) ** 2 / norms[usable]
+            best = int(np.argmax(gains))
+            dof = n_samples - (n + 1) - len(chosen) - 1
+            if dof <= 0 or not gains[best] > penalty * float(residual @ residual) / dof:
+                break
+            chosen.append(pairs[best])
+            direction = candidates[:, best] / np.sqrt(norms[best])
+            residual = residual - direction * (direction @ residual)
+            candidates -= np.outer(direction, direction @ candidates)
+    return chosen
+
+
+def _check_program(n_features, products):
+    add, mul = _LINEAR.code("add"), _LINEAR.code("mul")
+    terms = [[feature_code(i)] for i in range(n_features)]
+    terms += [[mul, feature_code(i), feature_code(j)] for i, j in products]
+    codes = [add] * (len(terms) - 1) + [code for term in terms for code in term]
+    return Program(np.array(codes, dtype=np.int32), np.zeros(len(codes)), _LINEAR,
+                   validate=False)
+
+
+def _fit_linear(layout, fitted, engine, polynomial=False):
     data = one_step_data(fitted, layout)
+    n_rows, n_features = data.rows.shape[1], layout.n_features
     if data.rows.shape[1] < ROWS_PER_PARAMETER * (layout.n_features + 1):
         return None
-    weighed = weigh_terms(linear_program(_LINEAR, layout.n_features), layout.n_features,
+    if not polynomial:
+        weighed = weigh_terms(linear_program(_LINEAR, layout.n_features), layout.n_features,
+                              basis_evaluator(data.rows, engine), data.y, data.sample_weight)
+        return None if weighed is None else weighed[0]
+    spare = n_rows // ROWS_PER_PARAMETER - (n_features + 1)
+    if spare < 0 or not np.all(np.isfinite(data.rows)):
+        return None
+    products = selected_products(data.rows, data.y, spare)
+    weighed = weigh_terms(_check_program(n_features, products), n_features + len(products),
                           basis_evaluator(data.rows, engine), data.y, data.sample_weight)
     return None if weighed is None else weighed[0]
 
@@ -68,7 +114,7 @@ def halves(records: Sequence[Trajectory], max_lag: int) -> tuple[list, list] | N
 
 
 def blocked_score(layout: SimulationLayout, records: Sequence[Trajectory], band,
-                  engine: str = "numpy") -> float:
+                  engine: str = "numpy", polynomial=False) -> float:
     """Mean free-run RMS of the linear model, fitted on each half and run on the other.
 
     The model holds only sums and products, which both engines compute to the same bits, so
@@ -78,7 +124,7 @@ def blocked_score(layout: SimulationLayout, records: Sequence[Trajectory], band,
         return np.inf
     errors = []
     for fit_part, test_part in (parts, parts[::-1]):
-        program = _fit_linear(layout, fit_part, engine)
+        program = _fit_linear(layout, fit_part, engine, polynomial)
         if program is None:
             return np.inf
         runs = make_simulation_data(test_part, layout, None, band=band)
@@ -122,4 +168,21 @@ def choose_structure(
     else:
         candidates = range(len(table))
     chosen = table[min(candidates, key=counts.__getitem__)]
-    return chosen["speed"], chosen["output_lags"], chosen["input_lags"], table
+    alternatives = []
+    if input_lags is None:
+        make_layout, records = structures[chosen["speed"]]
+        line = []
+        for q in input_grid:
+            layout = make_layout(chosen["output_lags"], q)
+            linear = next(r["free_run_rms"] for r in table if r["speed"] == chosen["speed"]
+                          and r["output_lags"] == chosen["output_lags"] and r["input_lags"] == q)
+            poly = blocked_score(layout, records, band, engine, polynomial=True)
+            line.append(min(linear, poly))
+        line = np.array(line)
+        if np.isfinite(line).any():
+            low, high = band
+            limit = (1.0 + ORDER_TOLERANCE) * line[np.isfinite(line)].min() + 1e-6 * (high - low)
+            q_poly = min(q for q, v in zip(input_grid, line, strict=True) if v <= limit)
+            if q_poly > chosen["input_lags"]:
+                alternatives.append(q_poly)
+    return chosen["speed"], chosen["output_lags"], [chosen["input_lags"], *alternatives], table
