@@ -54,6 +54,7 @@ from ._identification.selection import (
 from .dynamics import SimulationDivergedWarning, filter_coefficient, speed_step
 from .dynamics._records import PERIOD_RTOL
 from .dynamics._stepping import BOUND_FACTOR
+from .gp.holdout import HeldOutScore, held_out_score, select_order
 from .gp.primitives import DEFAULT_FUNCTION_SET
 from .gp.program import Program
 from .gp.runs import best_run, run_independent
@@ -444,9 +445,16 @@ engine, random_state, verbose
         for input_lags in input_options:
             self.input_lags_ = input_lags
             fits.append(self._fit_structure(records, per_output))
-            self.structures_.append({"input_lags": input_lags, "blocked_cv_rms": fits[-1][0]})
-        # The lower blocked cross-validation error; at equal errors the smaller structure.
-        best = min(range(len(fits)), key=lambda k: (fits[k][0], k)) if len(fits) > 1 else 0
+            score = fits[-1][0]
+            self.structures_.append({"input_lags": input_lags, "blocked_cv_rms":
+                                     np.nan if score is None else score.rms})
+        best = 0
+        if len(fits) > 1:
+            # The structures are compared as the candidates are, by the selection rule.
+            scored = [(score, self._n_regressors(lags))
+                      for (score, _), lags in zip(fits, input_options, strict=True)]
+            best = (select_order(scored)[0] if self.selection_rule == "one_standard_error"
+                    else min(range(len(fits)), key=lambda k: (scored[k][0].rms, k)))
         for name, value in fits[best][1].items():
             setattr(self, name, value)
         self.program_, self.expression_ = self.programs_[0], self.expressions_[0]
@@ -454,9 +462,9 @@ engine, random_state, verbose
         return self
 
     def _fit_structure(self, records, per_output) -> tuple[float, dict]:
-        """Evolve and choose every output's model with the lags set; returns the mean blocked
-        cross-validation free-run RMS of the chosen models (NaN with one structure) and the
-        learned attributes."""
+        """Evolve and choose every output's model with the lags set; returns the blocked
+        cross-validation score of the chosen models (None with one structure) and the learned
+        attributes."""
         self.max_lag_ = max(self.output_lags_, self.input_lags_)
         for k, u in enumerate(records.inputs):
             if u.shape[0] < self.max_lag_ + 2:
@@ -493,14 +501,24 @@ engine, random_state, verbose
             if self._n_structures > 1:
                 folds = halves(trajectories, self.max_lag_)
                 band = output_band(trajectories, self.divergence_margin)
-                scores.append(np.inf if folds is None else _blocked_cv_score(
-                    self.programs_[-1], folds, layout, band, config.max_terms,
-                    self.refine_by_free_run, config.engine).rms)
+                scores.append(held_out_score(np.array([np.inf])) if folds is None
+                              else _blocked_cv_score(self.programs_[-1], folds, layout, band,
+                                                     config.max_terms, self.refine_by_free_run,
+                                                     config.engine))
         learned = {name: getattr(self, name) for name in (
             "max_lag_", "input_lags_", "_band", "programs_", "expressions_", "histories_",
             "feature_names_", "candidates_", "best_error_", "n_generations_", "stop_reason_")
             if hasattr(self, name)}
-        return (float(np.mean(scores)) if scores else np.nan), learned
+        if not scores:
+            return None, learned
+        # Several outputs: one score over all their errors.
+        rms = float(np.sqrt(np.mean([score.rms**2 for score in scores])))
+        blocks = np.concatenate([score.block_mse for score in scores])
+        return HeldOutScore(rms, blocks if np.isfinite(rms) else np.full_like(blocks, np.inf)), \
+            learned
+
+    def _n_regressors(self, input_lags: int) -> int:
+        return self._layout(input_lags=input_lags).n_features
 
     def _speeds(self) -> list:
         """The speed options tried: both for ``"auto"`` (only the derived speed carries an
