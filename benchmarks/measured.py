@@ -95,6 +95,9 @@ SETTINGS = {
     # The input lags the README's FROLS orders use on the flutter and coupled-drives records
     # (the output lags stay "auto").
     "input_lags_5": {"input_lags": 5},
+    # Input lags that act only in products: where a check with degree-2 products asks for
+    # more than the linear check, both structures are evolved and blocked CV keeps one.
+    "product_check": {"product_check": True},
     # Candidates ranked by a 2-fold blocked cross-validation of their free run.
     "blocked_cv": {"ranking": "blocked_cv"},
     # The default function set and the physical primitives (docs/system_identification.md).

@@ -33,7 +33,7 @@ from ._common.results import (
     warn_if_poles,
 )
 from ._identification.linear import LinearModelsMixin
-from ._identification.orders import choose_structure, halves
+from ._identification.orders import choose_structure
 from ._identification.records import (
     check_initial_output,
     free_run,
@@ -46,15 +46,15 @@ from ._identification.records import (
 from ._identification.selection import (
     RANKINGS,
     SELECTION_RULES,
-    _blocked_cv_score,
     blocked_cv_folds,
     choose_model,
+    preferred_structure,
     split_tails,
+    structure_score,
 )
 from .dynamics import SimulationDivergedWarning, filter_coefficient, speed_step
 from .dynamics._records import PERIOD_RTOL
 from .dynamics._stepping import BOUND_FACTOR
-from .gp.holdout import HeldOutScore, held_out_score, select_order
 from .gp.primitives import DEFAULT_FUNCTION_SET
 from .gp.program import Program
 from .gp.runs import best_run, run_independent
@@ -89,6 +89,14 @@ class GPSystemIdentifier(LinearModelsMixin, RegressorMixin, BaseEstimator):
     input_lags : int or "auto", default="auto"
         Earlier values of every input (``u[k-1] .. u[k-input_lags]``); ``"auto"`` as for
         ``output_lags``.
+    product_check : bool, default=False
+        With ``input_lags="auto"``: also check the input lags with a model that adds
+        degree-2 products (lags that act only in products, which a linear check cannot see),
+        and where that asks for more input lags, evolve a model with each and keep the
+        structure that ``selection_rule`` prefers by a 2-fold blocked cross-validation of the
+        free run on the estimation records (see ``structures_``); such a fit takes about
+        twice as long. Off by default: measured on the records of
+        ``docs/system_identification.md``, it helped two and hurt the bundled arm.
     speed : {"auto", "derived", "measured"} or None, default="derived"
         The output's speed as a regressor: derived from the output by the causal filter of
         :func:`~skgp_ehsi.dynamics.derive_speed`, or read from the records' speed columns in
@@ -224,6 +232,10 @@ engine, random_state, verbose
         With ``"auto"`` lags or speed, the blocked free-run score of every structure tried
         (columns ``speed``, missing for None, ``output_lags``, ``input_lags``,
         ``free_run_rms``, ``output``); otherwise None.
+    structures_ : pandas.DataFrame or None
+        The input-lag structures evolved, one row each (columns ``output_lags``,
+        ``input_lags``, ``n_regressors``, ``blocked_cv_rms``, NaN where only one was evolved,
+        and ``chosen``); None in a model loaded from a file, as ``orders_``.
     max_lag_ : int
         ``max(output_lags_, input_lags_)``; a simulation starts from ``max_lag_ + 1``
         samples.
@@ -271,6 +283,7 @@ engine, random_state, verbose
         **_GP_CONSTRAINTS,
         "output_lags": [Interval(Integral, 0, None, closed="left"), StrOptions({"auto"})],
         "input_lags": [Interval(Integral, 0, None, closed="left"), StrOptions({"auto"})],
+        "product_check": ["boolean"],
         "speed": [StrOptions({"auto", "derived", "measured"}), None],
         "acceleration": ["boolean"],
         "speed_time_constant": [Interval(Real, 0, None, closed="left"), None],
@@ -296,6 +309,7 @@ engine, random_state, verbose
         *,
         output_lags="auto",
         input_lags="auto",
+        product_check=False,
         speed="derived",
         acceleration=False,
         speed_time_constant=None,
@@ -350,6 +364,7 @@ engine, random_state, verbose
     ):
         self.output_lags = output_lags
         self.input_lags = input_lags
+        self.product_check = product_check
         self.speed = speed
         self.acceleration = acceleration
         self.speed_time_constant = speed_time_constant
@@ -441,30 +456,29 @@ engine, random_state, verbose
         per_speed = {speed: self._trajectories(records, speed) for speed in self._speeds()}
         self.speed_, self.output_lags_, input_options = self._orders(per_speed)
         per_output = per_speed[self.speed_]
-        fits, self.structures_ = [], []
+        fits = []
         for input_lags in input_options:
             self.input_lags_ = input_lags
-            fits.append(self._fit_structure(records, per_output))
-            score = fits[-1][0]
-            self.structures_.append({"input_lags": input_lags, "blocked_cv_rms":
-                                     np.nan if score is None else score.rms})
-        best = 0
-        if len(fits) > 1:
-            # The structures are compared as the candidates are, by the selection rule.
-            scored = [(score, self._n_regressors(lags))
-                      for (score, _), lags in zip(fits, input_options, strict=True)]
-            best = (select_order(scored)[0] if self.selection_rule == "one_standard_error"
-                    else min(range(len(fits)), key=lambda k: (scored[k][0].rms, k)))
+            fits.append(self._fit_structure(records, per_output, len(input_options) > 1))
+        scored = [(score, self._layout(input_lags=lags).n_features)
+                  for (score, _), lags in zip(fits, input_options, strict=True)]
+        best = preferred_structure(scored, self.selection_rule) if len(fits) > 1 else 0
+        self.structures_ = pd.DataFrame({
+            "output_lags": self.output_lags_, "input_lags": input_options,
+            "n_regressors": [size for _, size in scored],
+            "blocked_cv_rms": [np.nan if score is None else score.rms for score, _ in scored],
+            "chosen": [k == best for k in range(len(fits))],
+        })
         for name, value in fits[best][1].items():
             setattr(self, name, value)
         self.program_, self.expression_ = self.programs_[0], self.expressions_[0]
         self.history_ = self.histories_[0]
         return self
 
-    def _fit_structure(self, records, per_output) -> tuple[float, dict]:
-        """Evolve and choose every output's model with the lags set; returns the blocked
-        cross-validation score of the chosen models (None with one structure) and the learned
-        attributes."""
+    def _fit_structure(self, records, per_output, compared: bool) -> tuple:
+        """Evolve and choose every output's model with the lags set; returns the
+        :func:`structure_score` of the chosen models (if ``compared``, else None) and the
+        learned attributes, which the next structure's fit overwrites."""
         self.max_lag_ = max(self.output_lags_, self.input_lags_)
         for k, u in enumerate(records.inputs):
             if u.shape[0] < self.max_lag_ + 2:
@@ -489,7 +503,7 @@ engine, random_state, verbose
         self.programs_, self.expressions_, self.histories_, self.feature_names_ = [], [], [], []
         self.candidates_ = []
         baseline = self._baseline(config, layout)
-        scores = []
+        estimation = []
         for o, (names, trajectories) in enumerate(zip(all_names, per_output, strict=True)):
             held_out = None
             if self.validation_fraction is not None:
@@ -498,27 +512,16 @@ engine, random_state, verbose
             states = self._evolve(config, layout, trajectories, names, baseline, int(seeds[o]))
             self._keep(states, names, config, layout, trajectories, held_out, baseline,
                        int(seeds[o]))
-            if self._n_structures > 1:
-                folds = halves(trajectories, self.max_lag_)
-                band = output_band(trajectories, self.divergence_margin)
-                scores.append(held_out_score(np.array([np.inf])) if folds is None
-                              else _blocked_cv_score(self.programs_[-1], folds, layout, band,
-                                                     config.max_terms, self.refine_by_free_run,
-                                                     config.engine))
+            estimation.append(trajectories)
         learned = {name: getattr(self, name) for name in (
             "max_lag_", "input_lags_", "_band", "programs_", "expressions_", "histories_",
-            "feature_names_", "candidates_", "best_error_", "n_generations_", "stop_reason_")
-            if hasattr(self, name)}
-        if not scores:
+            "feature_names_", "candidates_", "best_error_", "n_generations_", "stop_reason_")}
+        if not compared:
             return None, learned
-        # Several outputs: one score over all their errors.
-        rms = float(np.sqrt(np.mean([score.rms**2 for score in scores])))
-        blocks = np.concatenate([score.block_mse for score in scores])
-        return HeldOutScore(rms, blocks if np.isfinite(rms) else np.full_like(blocks, np.inf)), \
-            learned
-
-    def _n_regressors(self, input_lags: int) -> int:
-        return self._layout(input_lags=input_lags).n_features
+        return structure_score(
+            self.programs_, estimation, layout, divergence_margin=self.divergence_margin,
+            max_terms=config.max_terms, refine=self.refine_by_free_run, engine=config.engine,
+        ), learned
 
     def _speeds(self) -> list:
         """The speed options tried: both for ``"auto"`` (only the derived speed carries an
@@ -548,7 +551,6 @@ engine, random_state, verbose
         fixed_output = None if self.output_lags == "auto" else self.output_lags
         fixed_input = None if self.input_lags == "auto" else self.input_lags
         self.orders_ = None
-        self._n_structures = 1
         if fixed_output is not None and fixed_input is not None and len(per_speed) == 1:
             return next(iter(per_speed)), fixed_output, [fixed_input]
         chosen, tables = [], []
@@ -562,7 +564,8 @@ engine, random_state, verbose
             # Every speed option holds the same outputs, so any of them gives the band.
             band = output_band(trajectories, self.divergence_margin)
             speed, p, q, table = choose_structure(structures, band, fixed_output, fixed_input,
-                                                 resolved_engine(self.engine))
+                                                 resolved_engine(self.engine),
+                                                 product_check=self.product_check)
             chosen.append((speed, p, q))
             tables.append(pd.DataFrame(table).assign(output=o))
         self.orders_ = pd.concat(tables, ignore_index=True)
@@ -571,7 +574,6 @@ engine, random_state, verbose
         speeds = [speed for speed, _, _ in chosen]
         speed = "derived" if "derived" in speeds else speeds[0]
         options = sorted({max(q[0] for _, _, q in chosen), max(q[-1] for _, _, q in chosen)})
-        self._n_structures = len(options)
         return speed, max(p for _, p, _ in chosen), options
 
     def _box_margins(self, layout: SimulationLayout) -> tuple[float, ...]:

@@ -378,7 +378,7 @@ def _load_identifier(estimator: GPSystemIdentifier, model: dict, settings: dict,
     estimator.n_outputs_ = n_outputs
     estimator.output_lags_, estimator.input_lags_ = lags
     estimator.speed_ = _model_speed(model, settings)
-    estimator.orders_ = None
+    estimator.orders_ = estimator.structures_ = None  # the search's tables are not saved
     estimator.candidates_ = [None] * n_outputs
     estimator.max_lag_ = max_lag
     estimator.sampling_period_ = sampling_period

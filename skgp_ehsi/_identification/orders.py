@@ -13,6 +13,15 @@ then fewest output lags) whose score is within ``ORDER_TOLERANCE`` of the best (
 millionth of the divergence band, for records without noise), because the evolved terms add
 what a linear model lacks, and every regressor widens the search. Only the data passed to
 ``fit`` is used (with ``validation_fraction``, only the part evolution sees).
+
+A linear check cannot see input lags that matter only through products (an output that is
+the magnitude of a speed, say). With ``product_check``, a second check runs along the chosen
+speed and output lags: for each input lag, the lower score of the linear model and of a
+polynomial one (the linear model plus the degree-2 products that forward orthogonal least
+squares keeps, see :func:`selected_products`), and the smallest input lag within
+``ORDER_TOLERANCE`` of the best of them. Where that asks for more input lags than the linear
+check, both input lags are returned, and the identifier evolves a model in each structure
+and keeps the one its selection rule prefers by a blocked cross-validation of the free run.
 """
 
 from __future__ import annotations
@@ -30,7 +39,7 @@ from ..gp.simulation import SimulationLayout, Trajectory, make_simulation_data, 
 from ..gp.terms import linear_program, weigh_terms
 
 __all__ = ["MAX_AUTO_LAG", "ORDER_TOLERANCE", "ROWS_PER_PARAMETER", "choose_structure",
-           "halves"]
+           "halves", "selected_products"]
 
 #: The grid: 0 .. MAX_AUTO_LAG lags of the output and of every input.
 MAX_AUTO_LAG = 8
@@ -44,7 +53,16 @@ ORDER_TOLERANCE = 0.05
 _LINEAR = FunctionSet.from_names(["add", "mul"])
 
 
-def selected_products(rows, y, max_products):
+def selected_products(rows: np.ndarray, y: np.ndarray, max_products: int) -> list[tuple]:
+    """Pairs ``(i, j)``, ``i <= j``, of the regressors ``rows`` (n, n_samples) whose products
+    join the model linear in them, by forward orthogonal least squares.
+
+    At each step the product whose part orthogonal to the model so far explains most of the
+    residual is added, while that gain exceeds ``2 ln(number of pairs)`` times the residual
+    variance (the risk inflation criterion of Foster & George 1994, which keeps a product of
+    pure noise out with high probability however many pairs there are), up to
+    ``max_products``.
+    """
     n, n_samples = rows.shape
     pairs = [(i, j) for i in range(n) for j in range(i, n)]
     if max_products <= 0 or not pairs:
@@ -74,7 +92,8 @@ def selected_products(rows, y, max_products):
     return chosen
 
 
-def _check_program(n_features, products):
+def _check_program(n_features: int, products: Sequence[tuple]) -> Program:
+    """The sum of every regressor and of the given products, for :func:`weigh_terms`."""
     add, mul = _LINEAR.code("add"), _LINEAR.code("mul")
     terms = [[feature_code(i)] for i in range(n_features)]
     terms += [[mul, feature_code(i), feature_code(j)] for i, j in products]
@@ -83,10 +102,15 @@ def _check_program(n_features, products):
                    validate=False)
 
 
-def _fit_linear(layout, fitted, engine, polynomial=False):
+def _fit_linear(layout: SimulationLayout, fitted: Sequence[Trajectory], engine: str,
+                polynomial: bool = False) -> Program | None:
+    """The model linear in the layout's regressors (with ``polynomial``, plus the products
+    :func:`selected_products` keeps, while every parameter has ``ROWS_PER_PARAMETER`` rows),
+    by one-step least squares; None if a regressor is not finite or the rows are too few for
+    its parameters."""
     data = one_step_data(fitted, layout)
     n_rows, n_features = data.rows.shape[1], layout.n_features
-    if data.rows.shape[1] < ROWS_PER_PARAMETER * (layout.n_features + 1):
+    if n_rows < ROWS_PER_PARAMETER * (n_features + 1):
         return None
     if not polynomial:
         weighed = weigh_terms(linear_program(_LINEAR, layout.n_features), layout.n_features,
@@ -114,8 +138,9 @@ def halves(records: Sequence[Trajectory], max_lag: int) -> tuple[list, list] | N
 
 
 def blocked_score(layout: SimulationLayout, records: Sequence[Trajectory], band,
-                  engine: str = "numpy", polynomial=False) -> float:
-    """Mean free-run RMS of the linear model, fitted on each half and run on the other.
+                  engine: str = "numpy", polynomial: bool = False) -> float:
+    """Mean free-run RMS of the linear (or ``polynomial``) check model, fitted on each half
+    and run on the other.
 
     The model holds only sums and products, which both engines compute to the same bits, so
     ``engine`` changes the time this takes, not the score."""
@@ -141,12 +166,17 @@ def choose_structure(
     output_lags: int | None,
     input_lags: int | None,
     engine: str = "numpy",
-) -> tuple[object, int, int, list[dict]]:
-    """``(key, output_lags, input_lags, table)`` over several regressor structures.
+    *,
+    product_check: bool = False,
+) -> tuple[object, int, list[int], list[dict]]:
+    """``(key, output_lags, input_lag_options, table)`` over several regressor structures.
 
     ``structures`` maps a key (the speed option) to the layout it makes for given lags and the
-    records with its derivative states. A given (not None) order stays fixed. ``engine`` runs
-    the free runs (see :func:`blocked_score`).
+    records with its derivative states. A given (not None) order stays fixed.
+    ``input_lag_options`` holds the linear check's input lags, then, with ``product_check``
+    and where the polynomial check along the chosen speed and output lags asks for more,
+    those (see the module docstring).
+    ``engine`` runs the free runs (see :func:`blocked_score`).
     """
     output_grid = range(MAX_AUTO_LAG + 1) if output_lags is None else [output_lags]
     input_grid = range(MAX_AUTO_LAG + 1) if input_lags is None else [input_lags]
@@ -160,29 +190,42 @@ def choose_structure(
                 counts.append((layout.n_derivatives + p + q, -layout.n_derivatives, p))
     scores = np.array([row["free_run_rms"] for row in table])
     if np.isfinite(scores).any():
-        low, high = band
-        # Differences below a millionth of the band are rounding, not better dynamics.
-        threshold = ((1.0 + ORDER_TOLERANCE) * scores[np.isfinite(scores)].min()
-                     + 1e-6 * (high - low))
+        threshold = _threshold(scores, band)
         candidates = [i for i, s in enumerate(scores) if s <= threshold]
     else:
         candidates = range(len(table))
     chosen = table[min(candidates, key=counts.__getitem__)]
-    alternatives = []
-    if input_lags is None:
+    options = [chosen["input_lags"]]
+    if product_check and input_lags is None:
         make_layout, records = structures[chosen["speed"]]
-        line = []
-        for q in input_grid:
-            layout = make_layout(chosen["output_lags"], q)
-            linear = next(r["free_run_rms"] for r in table if r["speed"] == chosen["speed"]
-                          and r["output_lags"] == chosen["output_lags"] and r["input_lags"] == q)
-            poly = blocked_score(layout, records, band, engine, polynomial=True)
-            line.append(min(linear, poly))
-        line = np.array(line)
-        if np.isfinite(line).any():
-            low, high = band
-            limit = (1.0 + ORDER_TOLERANCE) * line[np.isfinite(line)].min() + 1e-6 * (high - low)
-            q_poly = min(q for q, v in zip(input_grid, line, strict=True) if v <= limit)
-            if q_poly > chosen["input_lags"]:
-                alternatives.append(q_poly)
-    return chosen["speed"], chosen["output_lags"], [chosen["input_lags"], *alternatives], table
+        linear = {row["input_lags"]: row["free_run_rms"] for row in table
+                  if row["speed"] == chosen["speed"]
+                  and row["output_lags"] == chosen["output_lags"]}
+        wanted = _polynomial_input_lags(make_layout, records, band, chosen["output_lags"],
+                                        linear, engine)
+        if wanted is not None and wanted > options[0]:
+            options.append(wanted)
+    return chosen["speed"], chosen["output_lags"], options, table
+
+
+def _polynomial_input_lags(make_layout, records, band, output_lags: int,
+                           linear: Mapping[int, float], engine: str) -> int | None:
+    """The smallest input lag whose better check score (``linear[q]``, or the polynomial
+    check's) is within ``ORDER_TOLERANCE`` of the best; None if every one diverged."""
+    lags = sorted(linear)
+    scores = np.array([
+        min(linear[q], blocked_score(make_layout(output_lags, q), records, band, engine,
+                                     polynomial=True))
+        for q in lags
+    ])
+    if not np.isfinite(scores).any():
+        return None
+    limit = _threshold(scores, band)
+    return min(q for q, score in zip(lags, scores, strict=True) if score <= limit)
+
+
+def _threshold(scores: np.ndarray, band: tuple[float, float]) -> float:
+    """The score up to which a structure counts as good as the best finite one."""
+    low, high = band
+    # Differences below a millionth of the band are rounding, not better dynamics.
+    return float((1.0 + ORDER_TOLERANCE) * scores[np.isfinite(scores)].min() + 1e-6 * (high - low))

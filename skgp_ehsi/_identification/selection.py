@@ -47,7 +47,7 @@ from ..gp.terms import prune_terms, weigh_terms
 from .orders import halves
 
 __all__ = ["RANKINGS", "SELECTION_RULES", "Choice", "blocked_cv_folds", "choose_model",
-           "split_tails"]
+           "preferred_structure", "split_tails", "structure_score"]
 
 #: How the ranked candidates are compared (``GPSystemIdentifier(selection_rule=...)``).
 SELECTION_RULES = ("lowest_error", "one_standard_error")
@@ -182,6 +182,34 @@ def choose_model(
     for k, row in enumerate(rows):
         row["chosen"] = k == best
     return Choice(chosen, rows)
+
+
+def structure_score(programs: Sequence[Program], per_output: Sequence[Sequence[Trajectory]],
+                    layout: SimulationLayout, *, divergence_margin: float, max_terms: int,
+                    refine: bool, engine: str) -> HeldOutScore:
+    """How well a structure (a layout) generalises: the 2-fold blocked cross-validation of
+    each output's chosen program (:func:`_blocked_cv_score`, on the halves of its estimation
+    records), pooled over the outputs (the RMS of their RMS errors, and all their blocks for
+    the standard error). A record too short for two halves scores ``inf``."""
+    scores = []
+    for program, trajectories in zip(programs, per_output, strict=True):
+        folds = halves(trajectories, layout.max_lag)
+        band = output_band(trajectories, divergence_margin)
+        scores.append(held_out_score(np.array([np.inf])) if folds is None else
+                      _blocked_cv_score(program, folds, layout, band, max_terms, refine, engine))
+    rms = float(np.sqrt(np.mean([score.rms**2 for score in scores])))
+    if not np.isfinite(rms):
+        return held_out_score(np.array([np.inf]))
+    return HeldOutScore(rms, np.concatenate([score.block_mse for score in scores]))
+
+
+def preferred_structure(scored: Sequence[tuple[HeldOutScore, int]], selection_rule: str) -> int:
+    """Index of the structure kept among ``(score, n_regressors)``, by the rule the
+    candidates are chosen by: the smallest within one standard error of the best
+    (``"one_standard_error"``), or the lowest error (the first at a tie)."""
+    if selection_rule == "one_standard_error":
+        return select_order(list(scored))[0]
+    return min(range(len(scored)), key=lambda k: (scored[k][0].rms, k))
 
 
 def blocked_cv_folds(records: Sequence[Trajectory], max_lag: int) -> tuple[list, list]:

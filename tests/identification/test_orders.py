@@ -5,7 +5,12 @@ import numpy as np
 import pytest
 
 from skgp_ehsi import GPSystemIdentifier
-from skgp_ehsi._identification.orders import MAX_AUTO_LAG, ROWS_PER_PARAMETER, choose_structure
+from skgp_ehsi._identification.orders import (
+    MAX_AUTO_LAG,
+    ROWS_PER_PARAMETER,
+    choose_structure,
+    selected_products,
+)
 from skgp_ehsi.dynamics import speed_step
 from skgp_ehsi.gp.simulation import SimulationLayout, Trajectory, output_band
 
@@ -24,9 +29,9 @@ def _layout(p, q):
     return SimulationLayout(n_inputs=1, output_lags=p, input_lags=q)
 
 
-def _choose(record, output_lags=None, input_lags=None):
+def _choose(record, output_lags=None, input_lags=None, product_check=False):
     _, p, q, table = choose_structure({None: (_layout, record)}, output_band(record, 1.0),
-                                      output_lags, input_lags)
+                                      output_lags, input_lags, product_check=product_check)
     return p, q, table
 
 
@@ -55,7 +60,9 @@ def test_the_orders_of_a_linear_plant_are_found():
     u, y = _second_order()
     record = [Trajectory(y, np.zeros((0, y.size)), u[None, :])]
     p, q, table = _choose(record)
-    assert (p, q) == (1, 2)
+    assert (p, q) == (1, [2])
+    # The polynomial check finds nothing a linear plant lacks: one structure.
+    assert _choose(record, product_check=True)[:2] == (1, [2])
     assert len(table) == (MAX_AUTO_LAG + 1) ** 2
 
 
@@ -70,7 +77,7 @@ def test_a_first_order_plant_needs_no_speed():
     u, y = _first_order()
     band = output_band([Trajectory(y, np.zeros((0, y.size)), u[None, :])], 1.0)
     speed, p, q, table = choose_structure(_structures(u, y), band, None, None)
-    assert (speed, p, q) == (None, 0, 1)
+    assert (speed, p, q) == (None, 0, [1])
     assert len(table) == 2 * (MAX_AUTO_LAG + 1) ** 2
     assert {row["speed"] for row in table} == {None, "derived"}
 
@@ -80,7 +87,7 @@ def test_at_equal_count_the_speed_stands_for_the_first_output_lag():
     u, y = _second_order()
     band = output_band([Trajectory(y, np.zeros((0, y.size)), u[None, :])], 1.0)
     speed, p, q, table = choose_structure(_structures(u, y), band, None, None)
-    assert (speed, p, q) == ("derived", 0, 2)
+    assert (speed, p, q) == ("derived", 0, [2])
     score = {(r["speed"], r["output_lags"], r["input_lags"]): r["free_run_rms"] for r in table}
     assert score[("derived", 0, 2)] == pytest.approx(score[(None, 1, 2)], rel=1e-6, abs=1e-9)
 
@@ -180,7 +187,7 @@ def test_a_structure_with_too_few_rows_per_parameter_is_not_scored():
     # At the limit (16 rows, 8 parameters) a structure is still scored; one lag more is not
     # (a linear fit on so little data can also diverge, so finite is not asserted elsewhere).
     assert np.isfinite(scores[2, 3]) and np.isinf(scores[3, 3])
-    assert chosen_lags[:2] == (1, 2)
+    assert chosen_lags[:2] == (1, [2])
 
 
 @pytest.mark.needs_numba
@@ -194,3 +201,52 @@ def test_both_engines_score_every_structure_the_same():
     scores = [np.array([row["free_run_rms"] for row in table]) for table in tables]
     assert np.isfinite(scores[0]).sum() > 100
     np.testing.assert_array_equal(scores[0], scores[1])
+
+
+def _product_plant(n=600, seed=0, noise=0.0):
+    """y[k+1] = 0.6 y[k] + 0.3 u[k] + u[k-2] u[k-3]: the third input lag acts only in a
+    product, which no linear model of zero-mean random inputs can use."""
+    rng = np.random.default_rng(seed)
+    u = rng.uniform(-1, 1, n)
+    y = np.zeros(n)
+    for k in range(3, n - 1):
+        y[k + 1] = 0.6 * y[k] + 0.3 * u[k] + u[k - 2] * u[k - 3]
+    return u, y + noise * rng.standard_normal(n)
+
+
+def test_input_lags_that_act_only_in_products_are_offered_as_a_second_structure():
+    for seed in range(3):
+        u, y = _product_plant(seed=seed, noise=0.01)
+        record = [Trajectory(y, np.zeros((0, y.size)), u[None, :])]
+        p, q, _ = _choose(record, product_check=True)
+        assert p == 0 and len(q) == 2, (seed, p, q)
+        assert q[0] < 3 and q[1] == 3, (seed, q)
+        assert _choose(record)[1] == q[:1]  # without the check, the linear choice alone
+
+
+def test_a_fixed_input_lag_gets_no_second_structure():
+    u, y = _product_plant()
+    _, q, _ = _choose([Trajectory(y, np.zeros((0, y.size)), u[None, :])], input_lags=1,
+                      product_check=True)
+    assert q == [1]
+
+
+def test_forward_selection_finds_the_product_and_no_more():
+    rng = np.random.default_rng(0)
+    rows = rng.standard_normal((4, 500))
+    y = rows[0] - 2.0 * rows[1] * rows[3] + 0.01 * rng.standard_normal(500)
+    assert selected_products(rows, y, 5) == [(1, 3)]
+    assert selected_products(rows, y, 0) == []
+
+
+def test_forward_selection_keeps_noise_out_on_most_draws():
+    # The risk inflation criterion admits the best of the 10 products of pure noise when its
+    # chi-square gain exceeds 2 ln 10, about 3 % per product, so on some 28 % of the draws;
+    # without a criterion every draw would admit one. These 20 draws admit on 4.
+    admitted = 0
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        rows = rng.standard_normal((4, 300))
+        y = rows[0] + rng.standard_normal(300)
+        admitted += bool(selected_products(rows, y, 5))
+    assert admitted <= 10

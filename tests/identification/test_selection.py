@@ -9,9 +9,12 @@ from skgp_ehsi._identification.selection import (
     _blocked_cv_score,
     blocked_cv_folds,
     choose_model,
+    preferred_structure,
     split_tails,
+    structure_score,
 )
 from skgp_ehsi.gp.evaluate import evaluate
+from skgp_ehsi.gp.holdout import HeldOutScore
 from skgp_ehsi.gp.parse import parse
 from skgp_ehsi.gp.primitives import FunctionSet
 from skgp_ehsi.gp.simulation import SimulationLayout, Trajectory, output_band
@@ -264,3 +267,33 @@ def test_blocked_cv_errors_run_record_after_record_in_time_order(first_order_pla
                               engine="numpy")
     blocks = score.block_mse  # five blocks over 4 equal halves: the third straddles records
     assert np.all(blocks[:2] < 1e-12) and np.all(blocks[-2:] > 1e-3)
+
+
+def test_a_structure_scores_its_outputs_blocked_cross_validation_pooled(first_order_plant):
+    u, y = first_order_plant(0, 20, hold=12, gain=2.0)
+    exact = parse("0.9 * x0 + 0.1 * tanh(2 * x1)", ["x0", "x1"], FS)
+    wrong = parse("0.5 * x0 + 0.1 * x1 * x1", ["x0", "x1"], FS)
+    records = [_trajectory(u, y)]
+    options = dict(divergence_margin=1.0, max_terms=1, refine=False, engine="numpy")
+    alone = [structure_score([program], [records], LAYOUT_U, **options)
+             for program in (exact, wrong)]
+    both = structure_score([exact, wrong], [records, records], LAYOUT_U, **options)
+    assert alone[0].rms < 1e-9 < alone[1].rms
+    assert both.rms == pytest.approx(np.sqrt((alone[0].rms**2 + alone[1].rms**2) / 2))
+    assert both.block_mse.size == alone[0].block_mse.size + alone[1].block_mse.size
+    # A record too short to halve for the lags cannot vouch for a structure.
+    short = [_trajectory(u[:3], y[:3])]
+    assert np.isinf(structure_score([exact], [short], LAYOUT_U, **options).rms)
+
+
+def test_the_larger_structure_must_win_by_more_than_one_standard_error():
+    def score(rms, spread):
+        return HeldOutScore(rms, rms**2 + spread * np.array([-1.0, 1.0, -1.0, 1.0, 0.0]))
+
+    close = [(score(0.50, 0.0), 5), (score(0.49, 0.05), 11)]
+    apart = [(score(0.50, 0.0), 5), (score(0.30, 0.001), 11)]
+    assert preferred_structure(close, "one_standard_error") == 0
+    assert preferred_structure(close, "lowest_error") == 1
+    assert preferred_structure(apart, "one_standard_error") == 1
+    assert preferred_structure([(score(0.5, 0.0), 5), (score(0.5, 0.0), 11)],
+                               "lowest_error") == 0
