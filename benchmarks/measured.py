@@ -311,7 +311,7 @@ def skgp(parts, settings_name, seed, settings=None):
 
 # -- report ------------------------------------------------------------------------------------
 
-def _versions() -> str:
+def package_versions() -> str:
     from importlib.metadata import PackageNotFoundError, version
 
     found = []
@@ -343,7 +343,7 @@ def markdown(frame: pd.DataFrame, table: pd.DataFrame, command: str,
         f"# {title}",
         "",
         f"Written by `{command}` on {datetime.date.today()} "
-        f"(Python {platform.python_version()}, {platform.machine()}; {_versions()}).",
+        f"(Python {platform.python_version()}, {platform.machine()}; {package_versions()}).",
         "",
         f"Protocol: the module docstring of `benchmarks/{module}.py`. RMS in the units of `y`; "
         "median and range over the seeds; `diverged` counts runs whose free run left 100 "
