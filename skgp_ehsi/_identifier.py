@@ -456,10 +456,12 @@ engine, random_state, verbose
         per_speed = {speed: self._trajectories(records, speed) for speed in self._speeds()}
         self.speed_, self.output_lags_, input_options = self._orders(per_speed)
         per_output = per_speed[self.speed_]
+        # One draw for every structure: each is evolved from the same seeds.
+        seeds = check_random_state(self.random_state).randint(2**31 - 1, size=self.n_outputs_)
         fits = []
         for input_lags in input_options:
             self.input_lags_ = input_lags
-            fits.append(self._fit_structure(records, per_output, len(input_options) > 1))
+            fits.append(self._fit_structure(records, per_output, seeds, len(input_options) > 1))
         scored = [(score, self._layout(input_lags=lags).n_features)
                   for (score, _), lags in zip(fits, input_options, strict=True)]
         best = preferred_structure(scored, self.selection_rule) if len(fits) > 1 else 0
@@ -475,7 +477,7 @@ engine, random_state, verbose
         self.history_ = self.histories_[0]
         return self
 
-    def _fit_structure(self, records, per_output, compared: bool) -> tuple:
+    def _fit_structure(self, records, per_output, seeds, compared: bool) -> tuple:
         """Evolve and choose every output's model with the lags set; returns the
         :func:`structure_score` of the chosen models (if ``compared``, else None) and the
         learned attributes, which the next structure's fit overwrites."""
@@ -496,7 +498,6 @@ engine, random_state, verbose
         # claim on the seeds that claim names (docs/system_identification.md).
         config = replace(build_config(self.get_params(deep=False), layout.n_features),
                          box_margins=self._box_margins(layout))
-        seeds = check_random_state(self.random_state).randint(2**31 - 1, size=self.n_outputs_)
         scale = max(float(np.max(np.abs(np.concatenate(records.outputs)))), 1.0)
         # predict() stops a trajectory where the dynamics module's free run does.
         self._band = (-BOUND_FACTOR * scale, BOUND_FACTOR * scale)
