@@ -425,7 +425,7 @@ engine, random_state, verbose
                 f"stamps, {stamped:g} s apart; drop one of the two or resample the records."
             )
         self.sampling_period_ = float(self.sampling_period or stamped or 1.0)
-        self._search(records)
+        self._evolve_structures(records)
         self.program_, self.expression_ = self.programs_[0], self.expressions_[0]
         self.history_ = self.histories_[0]
         return self

@@ -50,7 +50,7 @@ __all__ = ["SearchMixin"]
 class SearchMixin:
     """Structure choice, evolution and model choice of :class:`GPSystemIdentifier`."""
 
-    def _search(self, records) -> None:
+    def _evolve_structures(self, records) -> None:
         """Choose the structure, evolve every output's model in it (in each of two input-lag
         structures with ``product_check``, keeping the one the selection rule prefers), and
         set the learned attributes."""

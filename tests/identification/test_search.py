@@ -62,3 +62,14 @@ def test_without_the_product_check_one_structure_is_evolved(two_structures):
     model.set_params(product_check=False).fit(u[:, None], y)
     assert len(model.structures_) == 1 and model.structures_["chosen"].all()
     assert model.input_lags_ == models["lowest_error"].structures_["input_lags"].iloc[0]
+
+
+def test_the_search_and_the_linear_models_mixins_share_no_name():
+    # Either would shadow the other's method in GPSystemIdentifier (it happened: a _search).
+    from skgp_ehsi._identification.linear import LinearModelsMixin
+    from skgp_ehsi._identification.search import SearchMixin
+
+    def names(cls):
+        return {name for name in vars(cls) if not name.startswith("__")}
+
+    assert not names(SearchMixin) & names(LinearModelsMixin)
