@@ -25,6 +25,7 @@ from ._common.results import (
 )
 from ._common.scaling_terms import supported_scaling
 from ._common.validation import check_error_is_finite, validate_fit_input, validate_predict_input
+from .gp import compiled
 from .gp.evaluate import evaluate, feature_rows
 from .gp.fitness import linear_scaling
 from .gp.parallel import FitData, basis_evaluator
@@ -419,6 +420,15 @@ class GPRegressor(RegressorMixin, BaseEstimator):
                 stacklevel=2,
             )
         return y_pred
+
+    def _stepping_program(self) -> tuple:
+        """The selected program and the engine, for the simulator's loop
+        (:func:`~skgp_ehsi.dynamics.simulate_record`): the values of :meth:`predict`, without
+        its input checks at every step."""
+        check_is_fitted(self)
+        # A model that was fitted compiled still steps where numba is gone: on numpy.
+        usable = self.engine != "numpy" and compiled.is_available()
+        return self.program_, "compiled" if usable else "numpy"
 
     # -- the model file's hooks (skgp_ehsi.persistence) ---------------------------------------
     def _model_file_state(self) -> dict:

@@ -5,7 +5,10 @@ once into a :class:`Plan`: its predictor and the feature settings it was trained
 trajectories then advance in :func:`skgp_ehsi.gp.simulation.step_segments`, the stepping
 loop that scores and simulates GP programs, so the feature rows, the speed filter and the
 divergence rule are the same for every model; each step costs one ``predict`` call whatever
-the number of trajectories, and no DataFrame is built in the loop.
+the number of trajectories, and no DataFrame is built in the loop. A GP model
+(:class:`~skgp_ehsi.GPRegressor`, the main job's equations) hands its program over instead
+(``_stepping_program``), and the loop steps the program itself, in one compiled call where
+the model's engine is the compiled one.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from sklearn.linear_model import LinearRegression
 from sklearn.pipeline import Pipeline
 from sklearn.utils.validation import check_is_fitted
 
-from ..gp.simulation import SimulationData, step_segments
+from ..gp.simulation import SimulationData, simulate, step_segments
 from .derivative import filter_coefficient, speed_step
 from .features import DynamicFeatures, feature_layout, feature_names
 
@@ -41,6 +44,10 @@ class Plan(NamedTuple):
     alpha: float
     increment: bool
     silence_names: bool
+    #: The model's own program, where the model offers it (``_stepping_program``): the loop
+    #: then steps it on ``engine`` without a ``predict`` call per step.
+    program: object | None = None
+    engine: str = "numpy"
 
 
 def resolve_plan(model, features, sampling_period, speed_time_constant, target) -> Plan:
@@ -129,6 +136,10 @@ def resolve_plan(model, features, sampling_period, speed_time_constant, target) 
         return y.reshape(-1)
 
     linear = _linear_predictor(regressor)
+    # A GP model can hand over its program, whose features are the simulator's rows in order:
+    # the same values as its predict, without the input checks of a call per step.
+    hook = getattr(regressor, "_stepping_program", None)
+    program, engine = hook() if callable(hook) else (None, "numpy")
 
     return Plan(
         predict=predict if linear is None else linear,
@@ -139,6 +150,8 @@ def resolve_plan(model, features, sampling_period, speed_time_constant, target) 
         alpha=filter_coefficient(float(dt), tau),
         increment=target == "increment",
         silence_names=names_in is not None,
+        program=program,
+        engine=engine,
     )
 
 
@@ -190,6 +203,10 @@ def run_steps(plan: Plan, position: np.ndarray, speed: np.ndarray, commands: np.
         np.broadcast_to(np.nan, (n_steps, n_traj)), np.broadcast_to(True, (n_steps, n_traj)),
         -float(bound), float(bound), np.zeros(n_traj, dtype=int), np.zeros(n_traj, dtype=int),
     )
+
+    if plan.program is not None and not last_only:
+        return simulate(plan.program, 0.0, 1.0, segments, stop_on_divergence=False,
+                        engine=plan.engine)
 
     def predict(rows: np.ndarray) -> np.ndarray:
         # The model reads samples as rows, in DynamicFeatures' columns: the layout's order.

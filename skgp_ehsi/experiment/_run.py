@@ -24,6 +24,7 @@ from ..dynamics import (
     rms_error,
     simulate_record,
 )
+from ..gp import compiled
 from ..gp.evaluate import evaluate, feature_rows
 from ..gp.holdout import select_order
 from ..gp.parse import parse
@@ -76,6 +77,11 @@ class ProgramModel:
 
     def predict(self, X: Any) -> np.ndarray:
         return evaluate(self.program, feature_rows(X))
+
+    def _stepping_program(self) -> tuple[Program, str]:
+        """The program for the simulator's loop, stepped as the refinement steps it: on the
+        compiled engine where numba is installed."""
+        return self.program, "compiled" if compiled.is_available() else "numpy"
 
 
 @dataclass

@@ -2,6 +2,7 @@
 resolved from a model, the feature rows the model sees, the divergence bound that stops a
 trajectory, the speed along a run, the fast path of linear models."""
 
+import copy
 import warnings
 
 import numpy as np
@@ -403,3 +404,65 @@ def test_an_own_predict_and_several_outputs_take_the_general_path():
     assert _linear_predictor(ClippedLinearRegression().fit(X, 3 * X[:, 0])) is None
     # Two outputs give a 2-D coef_; the simulator steps one position.
     assert _linear_predictor(LinearRegression().fit(X, X[:, :2])) is None
+
+
+# -- a model that hands over its program ---------------------------------------------------------
+
+
+class _ByPredict:
+    """The same GP model seen only through ``predict``: the loop calls it at every step."""
+
+    def __init__(self, model):
+        self.model = model
+        self.n_features_in_ = model.n_features_in_
+
+    def predict(self, X):
+        return self.model.predict(X)
+
+
+@pytest.fixture(scope="module")
+def gp_increment_model():
+    from skgp_ehsi import GPRegressor
+
+    record = plant_record()
+    features = DynamicFeatures(speed_time_constant=TAU)
+    X, y = make_one_step_data(record, target="increment")
+    rows = features.fit_transform(X)
+    model = GPRegressor(population_size=40, generations=3, function_set=("add", "mul", "tanh"),
+                        random_state=0).fit(rows, y)
+    return model, features, record
+
+
+@pytest.mark.parametrize("engine",
+                         ["numpy", pytest.param("compiled", marks=pytest.mark.needs_numba)])
+def test_a_gp_model_steps_its_program_as_its_predict_would(gp_increment_model, engine):
+    model, features, record = gp_increment_model
+    model = copy.deepcopy(model).set_params(engine=engine)
+    program, plan_engine = model._stepping_program()
+    assert program is model.program_ and plan_engine == engine
+    assert resolve_plan(model, features, None, None, "increment").program is model.program_
+    direct = simulate_record(model, record, target="increment", features=features)
+    through_predict = simulate_record(_ByPredict(model), record, target="increment",
+                                      features=features)
+    if engine == "numpy":  # the same evaluation, so the same bits
+        np.testing.assert_array_equal(direct.position, through_predict.position)
+    else:  # tanh's last bits may differ between the engines
+        np.testing.assert_allclose(direct.position, through_predict.position, rtol=1e-12,
+                                   atol=1e-15)
+
+
+def test_a_handed_over_program_is_stepped_without_calling_predict(gp_increment_model):
+    model, features, record = gp_increment_model
+
+    class ProgramOnly:
+        n_features_in_ = model.n_features_in_
+
+        def predict(self, X):
+            raise AssertionError("predict was called in a free run")
+
+        def _stepping_program(self):
+            return model.program_, "numpy"
+
+    result = simulate_record(ProgramOnly(), record, target="increment", features=features)
+    expected = simulate_record(_ByPredict(model), record, target="increment", features=features)
+    np.testing.assert_array_equal(result.position, expected.position)
