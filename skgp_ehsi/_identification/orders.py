@@ -76,7 +76,8 @@ def selected_products(rows: np.ndarray, y: np.ndarray, max_products: int) -> lis
         chosen = []
         while len(chosen) < max_products:
             norms = np.sum(candidates * candidates, axis=0)
-            usable = norms > 1e-12 * norms.max() if norms.size and norms.max() > 0 else norms > 0
+            # A product (nearly) in the span of the model so far adds nothing but rounding.
+            usable = norms > 1e-12 * norms.max()
             if not usable.any():
                 break
             gains = np.zeros(len(pairs))
@@ -113,7 +114,7 @@ def _fit_linear(layout: SimulationLayout, fitted: Sequence[Trajectory], engine: 
     if n_rows < ROWS_PER_PARAMETER * (n_features + 1):
         return None
     if not polynomial:
-        weighed = weigh_terms(linear_program(_LINEAR, layout.n_features), layout.n_features,
+        weighed = weigh_terms(linear_program(_LINEAR, n_features), n_features,
                               basis_evaluator(data.rows, engine), data.y, data.sample_weight)
         return None if weighed is None else weighed[0]
     spare = n_rows // ROWS_PER_PARAMETER - (n_features + 1)
