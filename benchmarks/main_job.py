@@ -26,9 +26,10 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
+import pandas as pd
 
 from benchmarks.measured import package_versions
+from benchmarks.report import md_table
 
 OUTPUT = Path(__file__).resolve().parent / "results" / "main_job.md"
 
@@ -52,9 +53,11 @@ def measure(trees: list[Path], seeds: list[int], extra: list[str]) -> list[dict]
 
 
 def report(rows: list[dict], trees: list[Path], command: str) -> str:
-    medians = {str(tree): float(np.median([r["wall_s"] for r in rows if r["tree"] == str(tree)]))
-               for tree in trees}
-    first = str(trees[0])
+    frame = pd.DataFrame(rows)
+    medians = frame.groupby("tree", sort=False)["wall_s"].median()
+    summary = pd.DataFrame({"median wall s": medians.round(1),
+                            "first tree's median / this one's":
+                                (medians.iloc[0] / medians).round(2)})
     lines = [
         "# The main job's wall time",
         "",
@@ -63,14 +66,9 @@ def report(rows: list[dict], trees: list[Path], command: str) -> str:
         "Each run is a fresh `python -m skgp_ehsi --quiet --seed S` process from the tree, "
         "figures included.",
         "",
-        "| tree | seed | wall s |",
-        "|---|---|---|",
-        *[f"| {r['tree']} | {r['seed']} | {r['wall_s']:.1f} |" for r in rows],
+        md_table(frame.rename(columns={"wall_s": "wall s"}), "{:.1f}"),
         "",
-        "| tree | median wall s | first tree's median / this one's |",
-        "|---|---|---|",
-        *[f"| {tree} | {median:.1f} | {medians[first] / median:.2f} |"
-          for tree, median in medians.items()],
+        md_table(summary, "{:g}"),
         "",
     ]
     return "\n".join(lines)
