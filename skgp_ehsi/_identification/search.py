@@ -57,6 +57,9 @@ class SearchMixin:
         per_speed = {speed: self._trajectories(records, speed) for speed in self._speeds()}
         self.speed_, self.output_lags_, input_options = self._orders(per_speed)
         per_output = per_speed[self.speed_]
+        scale = max(float(np.max(np.abs(np.concatenate(records.outputs)))), 1.0)
+        # predict() stops a trajectory where the dynamics module's free run does.
+        self._band = (-BOUND_FACTOR * scale, BOUND_FACTOR * scale)
         # One draw for every structure: each is evolved from the same seeds.
         seeds = check_random_state(self.random_state).randint(2**31 - 1, size=self.n_outputs_)
         fits = []
@@ -96,9 +99,6 @@ class SearchMixin:
         # claim on the seeds that claim names (docs/system_identification.md).
         config = replace(build_config(self.get_params(deep=False), layout.n_features),
                          box_margins=self._box_margins(layout))
-        scale = max(float(np.max(np.abs(np.concatenate(records.outputs)))), 1.0)
-        # predict() stops a trajectory where the dynamics module's free run does.
-        self._band = (-BOUND_FACTOR * scale, BOUND_FACTOR * scale)
         self.programs_, self.expressions_, self.histories_, self.feature_names_ = [], [], [], []
         self.candidates_ = []
         baseline = self._baseline(config, layout)
@@ -113,7 +113,7 @@ class SearchMixin:
                        int(seeds[o]))
             estimation.append(trajectories)
         learned = {name: getattr(self, name) for name in (
-            "max_lag_", "input_lags_", "_band", "programs_", "expressions_", "histories_",
+            "max_lag_", "input_lags_", "programs_", "expressions_", "histories_",
             "feature_names_", "candidates_", "best_error_", "n_generations_", "stop_reason_")}
         if not compared:
             return None, learned

@@ -23,6 +23,7 @@ from sklearn.linear_model import LinearRegression
 from sklearn.pipeline import Pipeline
 from sklearn.utils.validation import check_is_fitted
 
+from ..gp.program import Program
 from ..gp.simulation import SimulationData, simulate, step_segments
 from .derivative import filter_coefficient, speed_step
 from .features import DynamicFeatures, feature_layout, feature_names
@@ -46,7 +47,7 @@ class Plan(NamedTuple):
     silence_names: bool
     #: The model's own program, where the model offers it (``_stepping_program``): the loop
     #: then steps it on ``engine`` without a ``predict`` call per step.
-    program: object | None = None
+    program: Program | None = None
     engine: str = "numpy"
 
 
