@@ -27,20 +27,19 @@ and keeps the one its selection rule prefers by a blocked cross-validation of th
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
 from ..gp.codes import feature_code
-from ..gp.output_error import refine_by_simulation, simulation_sse
+from ..gp.output_error import simulation_sse
 from ..gp.parallel import basis_evaluator
 from ..gp.primitives import FunctionSet
 from ..gp.program import Program
 from ..gp.simulation import SimulationLayout, Trajectory, make_simulation_data, one_step_data
 from ..gp.terms import linear_program, weigh_terms
 
-__all__ = ["MAX_AUTO_LAG", "ORDER_TOLERANCE", "ROWS_PER_PARAMETER", "CheckRefinement",
-           "choose_structure", "halves", "selected_products"]
+__all__ = ["MAX_AUTO_LAG", "ORDER_TOLERANCE", "ROWS_PER_PARAMETER", "choose_structure",
+           "halves", "selected_products"]
 
 #: The grid: 0 .. MAX_AUTO_LAG lags of the output and of every input.
 MAX_AUTO_LAG = 8
@@ -52,16 +51,6 @@ ROWS_PER_PARAMETER = 2
 ORDER_TOLERANCE = 0.05
 
 _LINEAR = FunctionSet.from_names(["add", "mul"])
-
-
-@dataclass(frozen=True)
-class CheckRefinement:
-    """The check model's constants refined by Levenberg-Marquardt on its simulation error
-    over the half it was fitted on, in segments of ``horizon`` steps (None: whole records),
-    as the identifier ranks its candidates: a one-step least-squares fit of a lightly damped
-    record can have a pole outside the unit circle that the simulation error moves back."""
-
-    horizon: int | None
 
 
 def selected_products(rows: np.ndarray, y: np.ndarray, max_products: int) -> list[tuple]:
@@ -150,10 +139,9 @@ def halves(records: Sequence[Trajectory], max_lag: int) -> tuple[list, list] | N
 
 
 def blocked_score(layout: SimulationLayout, records: Sequence[Trajectory], band,
-                  engine: str = "numpy", polynomial: bool = False,
-                  refinement: CheckRefinement | None = None) -> float:
+                  engine: str = "numpy", polynomial: bool = False) -> float:
     """Mean free-run RMS of the linear (or ``polynomial``) check model, fitted on each half
-    (and with ``refinement``, refined there by its simulation error) and run on the other.
+    and run on the other.
 
     The model holds only sums and products, which both engines compute to the same bits, so
     ``engine`` changes the time this takes, not the score."""
@@ -165,10 +153,6 @@ def blocked_score(layout: SimulationLayout, records: Sequence[Trajectory], band,
         program = _fit_linear(layout, fit_part, engine, polynomial)
         if program is None:
             return np.inf
-        if refinement is not None:
-            segments = make_simulation_data(fit_part, layout, refinement.horizon, band=band)
-            with np.errstate(all="ignore"):
-                program, _ = refine_by_simulation(program, segments, engine=engine)
         runs = make_simulation_data(test_part, layout, None, band=band)
         with np.errstate(all="ignore"):
             sse = simulation_sse(program, runs, engine)
@@ -185,7 +169,6 @@ def choose_structure(
     engine: str = "numpy",
     *,
     product_check: bool = False,
-    refinement: CheckRefinement | None = None,
 ) -> tuple[object, int, list[int], list[dict]]:
     """``(key, output_lags, input_lag_options, table)`` over several regressor structures.
 
@@ -194,8 +177,7 @@ def choose_structure(
     ``input_lag_options`` holds the linear check's input lags, then, with ``product_check``
     and where the polynomial check along the chosen speed and output lags asks for more,
     those (see the module docstring).
-    ``engine`` runs the free runs and ``refinement`` refines the check models (see
-    :func:`blocked_score`).
+    ``engine`` runs the free runs (see :func:`blocked_score`).
     """
     output_grid = range(MAX_AUTO_LAG + 1) if output_lags is None else [output_lags]
     input_grid = range(MAX_AUTO_LAG + 1) if input_lags is None else [input_lags]
@@ -205,8 +187,7 @@ def choose_structure(
             for q in input_grid:
                 layout = make_layout(p, q)
                 table.append({"speed": key, "output_lags": p, "input_lags": q,
-                              "free_run_rms": blocked_score(layout, records, band, engine,
-                                                              refinement=refinement)})
+                              "free_run_rms": blocked_score(layout, records, band, engine)})
                 counts.append((layout.n_derivatives + p + q, -layout.n_derivatives, p))
     scores = np.array([row["free_run_rms"] for row in table])
     if np.isfinite(scores).any():
@@ -222,21 +203,20 @@ def choose_structure(
                   if row["speed"] == chosen["speed"]
                   and row["output_lags"] == chosen["output_lags"]}
         wanted = _polynomial_input_lags(make_layout, records, band, chosen["output_lags"],
-                                        linear, engine, refinement)
+                                        linear, engine)
         if wanted is not None and wanted > options[0]:
             options.append(wanted)
     return chosen["speed"], chosen["output_lags"], options, table
 
 
 def _polynomial_input_lags(make_layout, records, band, output_lags: int,
-                           linear: Mapping[int, float], engine: str,
-                           refinement: CheckRefinement | None) -> int | None:
+                           linear: Mapping[int, float], engine: str) -> int | None:
     """The smallest input lag whose better check score (``linear[q]``, or the polynomial
     check's) is within ``ORDER_TOLERANCE`` of the best; None if every one diverged."""
     lags = sorted(linear)
     scores = np.array([
         min(linear[q], blocked_score(make_layout(output_lags, q), records, band, engine,
-                                     polynomial=True, refinement=refinement))
+                                     polynomial=True))
         for q in lags
     ])
     if not np.isfinite(scores).any():

@@ -34,7 +34,7 @@ from ..gp.schedule import run_with_switch
 from ..gp.simplify import simplify
 from ..gp.simulation import SimulationLayout, make_simulation_data, one_step_data, output_band
 from ..gp.terms import linear_program
-from .orders import CheckRefinement, choose_structure
+from .orders import choose_structure
 from .records import trajectory
 from .selection import (
     blocked_cv_folds,
@@ -164,8 +164,7 @@ class SearchMixin:
             band = output_band(trajectories, self.divergence_margin)
             speed, p, q, table = choose_structure(structures, band, fixed_output, fixed_input,
                                                  resolved_engine(self.engine),
-                                                 product_check=self.product_check,
-                                                 refinement=self._check_refinement())
+                                                 product_check=self.product_check)
             chosen.append((speed, p, q))
             tables.append(pd.DataFrame(table).assign(output=o))
         self.orders_ = pd.concat(tables, ignore_index=True)
@@ -175,12 +174,6 @@ class SearchMixin:
         speed = "derived" if "derived" in speeds else speeds[0]
         options = sorted({max(q[0] for _, _, q in chosen), max(q[-1] for _, _, q in chosen)})
         return speed, max(p for _, p, _ in chosen), options
-
-    def _check_refinement(self) -> CheckRefinement | None:
-        """The order check's models are fitted by the error the candidates are ranked by."""
-        if self.fitness == "one_step":
-            return None
-        return CheckRefinement(self.horizon if self.fitness == "multiple_shooting" else None)
 
     def _box_margins(self, layout: SimulationLayout) -> tuple[float, ...]:
         """The singularity check's reach beyond the training range, per regressor: a free run
