@@ -15,8 +15,13 @@ lowest error, or the one-standard-error rule (:func:`~skgp_ehsi.gp.holdout.selec
 the smallest candidate whose error is within one standard error of the best, the standard
 error from contiguous blocks of the ranking samples). A candidate must also stay inside the
 divergence band in free run on a longer input made of the estimation inputs' blocks in
-shuffled order (three times each record's length): one that leaves it is ranked after every
-candidate that does not.
+shuffled order (three times each record's length), and, where the records say the plant is
+stable (the model linear in the regressors, fitted by one-step least squares, has every pole
+of its linearisation at the records' mean output and input inside the unit circle), have no
+pole of its own there outside the circle (an integrator's pole on it stays allowed).
+Free-run refinement on a lightly damped record can move a pole across the circle where the
+estimation input happens to keep that mode small, and the stress input does not always
+excite it. A candidate that fails either is ranked after every candidate that does not.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._common.results import scaled_program
+from ..dynamics.linearization import linearize
 from ..gp.evaluate import evaluate
 from ..gp.fitness import linear_scaling
 from ..gp.holdout import HeldOutScore, held_out_score, select_order
@@ -57,6 +63,9 @@ RANKINGS = ("in_sample", "blocked_cv")
 
 #: How many of the front's lowest-loss programs are refined and ranked.
 N_CANDIDATES = 5
+#: A pole counts as outside the unit circle beyond this: an integrator of the increment form
+#: (no term in the output) has its pole on the circle up to rounding.
+POLE_TOLERANCE = 1e-9
 #: The stress input: each record's input cut into this many blocks, shuffled, three times over.
 N_STRESS_BLOCKS, STRESS_REPEATS = 10, 3
 
@@ -123,6 +132,9 @@ def choose_model(
     test_runs = make_simulation_data(held_out, layout, None, band=band) if held_out else None
     one_step = one_step_data(fitted, layout)
     bases = basis_evaluator(one_step.rows, engine)
+    rest = _resting_point(fitted)
+    stable_plant = baseline is not None and _least_squares_is_stable(baseline, layout, bases,
+                                                                     one_step, rest)
     order = np.argsort([entry[1] for entry in front], kind="stable")[:N_CANDIDATES]
     candidates = [(index, *front[index]) for index in order.tolist()]
     if baseline is not None:
@@ -151,7 +163,9 @@ def choose_model(
         else:
             after = before
         held = simulation_sse(program, test_runs, engine) if test_runs else np.nan
-        stable = simulate(program, 0.0, 1.0, stress, engine=engine) is not None
+        radius = _pole_radius(program, layout, rest)
+        stable = (simulate(program, 0.0, 1.0, stress, engine=engine) is not None
+                  and (not stable_plant or radius <= 1.0 + POLE_TOLERANCE))
         if folds is None:
             score = _free_run_score(program, test_runs or fit_runs, engine)
         else:
@@ -160,7 +174,7 @@ def choose_model(
         rows.append({"front_index": index, "size": program.size, "fitness_loss": loss,
                      "free_run_sse": before, "refined_sse": after, "held_out_sse": held,
                      "ranked_rms": score.rms, "ranked_rms_limit": score.rms_limit,
-                     "stable": stable})
+                     "pole_radius": radius, "stable": stable})
         programs.append(program)
         scores.append(score)
     stable = np.array([row["stable"] for row in rows])
@@ -262,6 +276,34 @@ def _blocked_cv_score(program: Program, folds, layout: SimulationLayout, band,
     # are stretches of one record.
     return held_out_score(np.concatenate([e for pair in zip(*per_fold, strict=True)
                                           for e in pair]))
+
+
+def _resting_point(records: Sequence[Trajectory]) -> tuple[float, np.ndarray]:
+    """The records' mean output and mean inputs: where the poles are compared."""
+    output = np.concatenate([t.y for t in records])
+    inputs = np.concatenate([t.inputs for t in records], axis=1)
+    return float(np.mean(output)), np.mean(inputs, axis=1)
+
+
+def _pole_radius(program: Program, layout: SimulationLayout, rest) -> float:
+    """The largest pole modulus of ``program``'s linearisation at rest at ``rest`` (output,
+    inputs); inf where it has none (a derivative not finite there)."""
+    output, inputs = rest
+    names = [f"x{i}" for i in range(layout.n_features)]
+    try:
+        poles = linearize(program, layout, inputs, output, names).poles
+    except ValueError:
+        return np.inf
+    return float(np.max(np.abs(poles)))
+
+
+def _least_squares_is_stable(baseline: Program, layout: SimulationLayout, bases, one_step,
+                             rest) -> bool:
+    """Do the records say the plant is stable: has the model linear in the regressors, by
+    one-step least squares, every pole inside the unit circle at ``rest``?"""
+    weighed = weigh_terms(baseline, layout.n_features, bases, one_step.y,
+                          one_step.sample_weight)
+    return weighed is not None and _pole_radius(weighed[0], layout, rest) < 1.0
 
 
 def _stress_runs(records: Sequence[Trajectory], layout: SimulationLayout, band, rng):
