@@ -21,7 +21,9 @@ of its linearisation at the records' mean output and input inside the unit circl
 pole of its own there outside the circle (an integrator's pole on it stays allowed).
 Free-run refinement on a lightly damped record can move a pole across the circle where the
 estimation input happens to keep that mode small, and the stress input does not always
-excite it. A candidate that fails either is ranked after every candidate that does not.
+excite it, so on such records the refinement of a candidate without a pole outside rejects
+the steps that would put one there. A candidate that fails either test is ranked after
+every candidate that does not.
 """
 
 from __future__ import annotations
@@ -158,8 +160,10 @@ def choose_model(
             program = scaled_program(simplify(raw), intercept, slope)
         before = simulation_sse(program, fit_runs, engine)
         unrefined = program
+        keeps_poles = _pole_bound(program, layout, rest) if stable_plant else None
         if refine:
-            program, after = refine_by_simulation(program, fit_runs, engine=engine)
+            program, after = refine_by_simulation(program, fit_runs, engine=engine,
+                                                  admissible=keeps_poles)
         else:
             after = before
         held = simulation_sse(program, test_runs, engine) if test_runs else np.nan
@@ -192,7 +196,9 @@ def choose_model(
     if test_runs and refine:
         whole = make_simulation_data(_joined(fitted, held_out, layout.max_lag), layout, None,
                                      band=band)
-        chosen, _ = refine_by_simulation(chosen, whole, engine=engine)
+        chosen, _ = refine_by_simulation(
+            chosen, whole, engine=engine,
+            admissible=_pole_bound(chosen, layout, rest) if stable_plant else None)
     for k, row in enumerate(rows):
         row["chosen"] = k == best
     return Choice(chosen, rows)
@@ -295,6 +301,15 @@ def _pole_radius(program: Program, layout: SimulationLayout, rest) -> float:
     except ValueError:
         return np.inf
     return float(np.max(np.abs(poles)))
+
+
+def _pole_bound(program: Program, layout: SimulationLayout, rest):
+    """For the refinement of ``program``: a test that a refined program has no pole outside
+    the unit circle at ``rest``, or None if ``program`` itself has one (refinement may then
+    move its poles anywhere; the ranking puts it after the stable candidates)."""
+    if _pole_radius(program, layout, rest) > 1.0 + POLE_TOLERANCE:
+        return None
+    return lambda refined: _pole_radius(refined, layout, rest) <= 1.0 + POLE_TOLERANCE
 
 
 def _least_squares_is_stable(baseline: Program, layout: SimulationLayout, bases, one_step,

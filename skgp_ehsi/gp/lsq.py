@@ -282,18 +282,25 @@ class ForwardDifferences:
     ``h_k = relative_step * max(|theta_k|, floor_k)``; it is None (the search stops) when a
     shifted run fails, because the start then sits at the edge of divergence. ``best_cost``
     is the lowest cost seen, which is that of the ``theta`` the solver returns.
+    ``admissible(theta)``, if given, must hold at every point the solver steps to (a point
+    where it does not counts as diverged, so the step is rejected); the Jacobian's shifted
+    points are not asked, so a start on the edge still moves.
     """
 
     def __init__(self, function: Callable[[np.ndarray], np.ndarray | None],
-                 relative_step: float, floor) -> None:
+                 relative_step: float, floor,
+                 admissible: Callable[[np.ndarray], bool] | None = None) -> None:
         self.function = function
         self.relative_step = relative_step
         self.floor = floor
+        self.admissible = admissible
         self.best_cost = np.inf
         self._last: np.ndarray | None = None
 
     def residual(self, theta: np.ndarray) -> np.ndarray:
-        r = self.function(theta) if np.all(np.isfinite(theta)) else None
+        usable = np.all(np.isfinite(theta)) and (self.admissible is None
+                                                 or self.admissible(theta))
+        r = self.function(theta) if usable else None
         r = _DIVERGED if r is None else r
         self._last = r
         cost = float(np.sum(r * r))

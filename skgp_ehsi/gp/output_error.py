@@ -12,6 +12,8 @@ segment diverges, so the result is never worse than the start on the data it was
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from .lsq import ForwardDifferences, levenberg_marquardt
@@ -42,6 +44,7 @@ def simulation_sse(program: Program, data: SimulationData, engine: str = "numpy"
 
 def refine_by_simulation(
     program: Program, data: SimulationData, *, n_iter: int = 10, engine: str = "numpy",
+    admissible: Callable[[Program], bool] | None = None,
 ) -> tuple[Program, float]:
     """``program`` with its constants refined for the simulation error, and that error (SSE).
 
@@ -56,6 +59,9 @@ def refine_by_simulation(
         the start and each accepted step also cost one simulation per constant (the
         forward-difference Jacobian).
     engine : {"numpy", "compiled"}, default="numpy"
+    admissible : callable or None, default=None
+        ``admissible(program)`` must hold at every step kept (a step where it does not is
+        rejected like a diverged one), for example "no pole outside the unit circle".
 
     Returns
     -------
@@ -67,7 +73,8 @@ def refine_by_simulation(
         return program, simulation_sse(program, data, engine)
     differences = ForwardDifferences(
         lambda theta: simulation_residuals(program.with_constants(theta), data, engine), 1e-7,
-        1e-3)
+        1e-3, None if admissible is None else lambda theta: admissible(
+            program.with_constants(theta)))
     theta = levenberg_marquardt(differences.residual, differences.jacobian,
                                 program.constants[mask].copy(), n_iter + 1,
                                 relative_tolerance=1e-10)

@@ -5,8 +5,13 @@ import pytest
 
 from skgp_ehsi import GPSystemIdentifier
 from skgp_ehsi._identification.selection import (
+    POLE_TOLERANCE,
     SELECTION_RULES,
     _blocked_cv_score,
+    _least_squares_is_stable,
+    _pole_radius,
+    _resting_point,
+    _stress_runs,
     blocked_cv_folds,
     choose_model,
     preferred_structure,
@@ -15,9 +20,16 @@ from skgp_ehsi._identification.selection import (
 )
 from skgp_ehsi.gp.evaluate import evaluate
 from skgp_ehsi.gp.holdout import HeldOutScore
+from skgp_ehsi.gp.parallel import basis_evaluator
 from skgp_ehsi.gp.parse import parse
 from skgp_ehsi.gp.primitives import FunctionSet
-from skgp_ehsi.gp.simulation import SimulationLayout, Trajectory, output_band
+from skgp_ehsi.gp.simulation import (
+    SimulationLayout,
+    Trajectory,
+    one_step_data,
+    output_band,
+    simulate,
+)
 from skgp_ehsi.gp.terms import linear_program
 
 FS = FunctionSet.from_names(["add", "sub", "mul", "tanh"])
@@ -297,3 +309,58 @@ def test_the_larger_structure_must_win_by_more_than_one_standard_error():
     assert preferred_structure(apart, "one_standard_error") == 1
     assert preferred_structure([(score(0.5, 0.0), 5), (score(0.5, 0.0), 11)],
                                "lowest_error") == 0
+
+
+def _second_order_records(pole_product: float, n: int = 240):
+    """A record of y[k+1] = 1.6 y[k] - pole_product y[k-1] + 0.2 u[k] under a staircase
+    (poles of modulus sqrt(pole_product)), and its layout (regressors y, u0, y_lag1)."""
+    rng = np.random.default_rng(0)
+    u = np.repeat(rng.uniform(-1, 1, n // 10 + 1), 10)[:n, None]
+    y = np.zeros(n)
+    for k in range(1, n - 1):
+        y[k + 1] = 1.6 * y[k] - pole_product * y[k - 1] + 0.2 * u[k, 0]
+    return [_trajectory(u, y)], SimulationLayout(n_inputs=1, output_lags=1, increment=False)
+
+
+def test_least_squares_tells_a_stable_plant_from_an_unstable_one():
+    for pole_product, stable in ((0.8, True), (1.05, False)):
+        records, layout = _second_order_records(pole_product, n=60)
+        one_step = one_step_data(records, layout)
+        bases = basis_evaluator(one_step.rows, "numpy")
+        rest = _resting_point(records)
+        assert _least_squares_is_stable(linear_program(FS, 3), layout, bases, one_step,
+                                        rest) is stable
+
+
+def test_a_pole_outside_the_circle_is_unstable_where_the_records_say_the_plant_is_stable():
+    records, layout = _second_order_records(0.8)
+    names = ["x0", "x1", "x2"]
+    outside = parse("1.6 * x0 + 0.2 * x1 - 1.002 * x2", names, FS)  # |poles| = sqrt(1.002)
+    inside = parse("1.6 * x0 + 0.2 * x1 - 0.81 * x2", names, FS)
+    # The stress input alone keeps the one outside in the band: only its pole demotes it.
+    stress = _stress_runs(records, layout, output_band(records, 1.0), np.random.default_rng(0))
+    assert simulate(outside, 0.0, 1.0, stress) is not None
+    front = [(outside, 0.1, 0.0, 1.0), (inside, 0.5, 0.0, 1.0)]
+    choice = choose_model(front, records, None, layout, max_terms=1, refine=False,
+                          divergence_margin=1.0, engine="numpy",
+                          random_state=np.random.default_rng(0), baseline=linear_program(FS, 3),
+                          selection_rule="lowest_error")
+    rows = choice.rows
+    np.testing.assert_allclose(rows[0]["pole_radius"], np.sqrt(1.002), rtol=1e-9)
+    np.testing.assert_allclose(rows[1]["pole_radius"], 0.9, rtol=1e-9)
+    assert [row["stable"] for row in rows[:2]] == [False, True]
+    assert rows[1]["chosen"]
+    # Without a baseline to say the plant is stable, the pole is left to the stress input.
+    alone = choose_model(front, records, None, layout, max_terms=1, refine=False,
+                         divergence_margin=1.0, engine="numpy",
+                         random_state=np.random.default_rng(0), selection_rule="lowest_error")
+    assert [row["stable"] for row in alone.rows] == [True, True]
+
+
+def test_an_integrators_pole_on_the_circle_is_allowed():
+    records, layout = _second_order_records(0.8)
+    # y[k+1] = y[k] + 0.5 (y[k] - y[k-1]) + 0.2 u: poles 1 and 0.5.
+    integrator = parse("1.5 * x0 + 0.2 * x1 - 0.5 * x2", ["x0", "x1", "x2"], FS)
+    np.testing.assert_allclose(_pole_radius(integrator, layout, _resting_point(records)), 1.0,
+                               atol=POLE_TOLERANCE)
+    assert _pole_radius(integrator, layout, _resting_point(records)) <= 1.0 + POLE_TOLERANCE
