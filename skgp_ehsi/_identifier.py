@@ -195,7 +195,8 @@ engine, random_state, verbose
         ranked (front index, -1 for the model linear in the regressors that term models
         always rank too; size, fitness loss, free-run SSE before and after refinement,
         held-out SSE, the free-run RMS they were ranked by and one standard error above it,
-        stability, which one was chosen); otherwise None.
+        the largest pole modulus of their linearisation at the records' mean output and
+        input, stability, which one was chosen); otherwise None.
     output_lags_, input_lags_ : int
         The lags used: the settings, or those chosen for ``"auto"``.
     speed_ : {"derived", "measured"} or None
