@@ -22,7 +22,10 @@ pole of its own there outside the circle (an integrator's pole on it stays allow
 Free-run refinement on a lightly damped record can move a pole across the circle where the
 estimation input happens to keep that mode small, and the stress input does not always
 excite it, so on such records the refinement of a candidate without a pole outside rejects
-the steps that would put one there. A candidate that fails either test is ranked after
+the steps that would put one there. The test needs the linear baseline, so it applies to term
+models (``max_terms`` > 1, a function set with ``add`` and ``mul``), and it covers the
+ranked candidates' refinement, not the fold models of ``ranking="blocked_cv"`` or of the
+structure check. A candidate that fails either test is ranked after
 every candidate that does not.
 """
 
@@ -169,7 +172,7 @@ def choose_model(
         held = simulation_sse(program, test_runs, engine) if test_runs else np.nan
         radius = _pole_radius(program, layout, rest)
         stable = (simulate(program, 0.0, 1.0, stress, engine=engine) is not None
-                  and (not stable_plant or radius <= 1.0 + POLE_TOLERANCE))
+                  and not (stable_plant and _outside_the_circle(radius)))
         if folds is None:
             score = _free_run_score(program, test_runs or fit_runs, engine)
         else:
@@ -304,7 +307,7 @@ def _refined_score(program: Program, layout, bases, one_step, fit_runs, test_run
         unrefined, fit_runs, engine=engine,
         admissible=_pole_bound(unrefined, layout, rest) if stable_plant else None)
     if simulate(refined, 0.0, 1.0, stress, engine=engine) is None or (
-            stable_plant and _pole_radius(refined, layout, rest) > 1.0 + POLE_TOLERANCE):
+            stable_plant and _outside_the_circle(_pole_radius(refined, layout, rest))):
         return None
     if folds is None:
         return refined, _free_run_score(refined, test_runs or fit_runs, engine)
@@ -343,29 +346,39 @@ def _resting_point(records: Sequence[Trajectory]) -> tuple[float, np.ndarray]:
 
 def _pole_radius(program: Program, layout: SimulationLayout, rest) -> float:
     """The largest pole modulus of ``program``'s linearisation at rest at ``rest`` (output,
-    inputs); inf where it has none (a derivative not finite there)."""
+    inputs); NaN, unknown, where it has none (a custom primitive without a derivative, or a
+    value not finite there): the pole tests then leave the program to the stress input."""
     output, inputs = rest
     names = [f"x{i}" for i in range(layout.n_features)]
     try:
         poles = linearize(program, layout, inputs, output, names).poles
     except ValueError:
-        return np.inf
+        return np.nan
     return float(np.max(np.abs(poles)))
+
+
+def _outside_the_circle(radius: float) -> bool:
+    """A pole outside the unit circle beyond rounding (False for an unknown radius)."""
+    return bool(radius > 1.0 + POLE_TOLERANCE)
 
 
 def _pole_bound(program: Program, layout: SimulationLayout, rest):
     """For the refinement of ``program``: a test that a refined program has no pole outside
-    the unit circle at ``rest``, or None if ``program`` itself has one (refinement may then
-    move its poles anywhere; the ranking puts it after the stable candidates)."""
-    if _pole_radius(program, layout, rest) > 1.0 + POLE_TOLERANCE:
+    the unit circle at ``rest``, or None if ``program`` itself has one or its poles are
+    unknown (refinement may then move them anywhere; the ranking puts a program with a pole
+    outside after the stable candidates)."""
+    radius = _pole_radius(program, layout, rest)
+    if np.isnan(radius) or _outside_the_circle(radius):
         return None
-    return lambda refined: _pole_radius(refined, layout, rest) <= 1.0 + POLE_TOLERANCE
+    return lambda refined: not _outside_the_circle(_pole_radius(refined, layout, rest))
 
 
 def _least_squares_is_stable(baseline: Program, layout: SimulationLayout, bases, one_step,
                              rest) -> bool:
     """Do the records say the plant is stable: has the model linear in the regressors, by
-    one-step least squares, every pole inside the unit circle at ``rest``?"""
+    one-step least squares, every pole inside the unit circle at ``rest``? No margin below 1:
+    a near-integrator whose least-squares pole lands just inside switches the rule on, which
+    still allows its models a pole on the circle."""
     weighed = weigh_terms(baseline, layout.n_features, bases, one_step.y,
                           one_step.sample_weight)
     return weighed is not None and _pole_radius(weighed[0], layout, rest) < 1.0

@@ -61,7 +61,8 @@ def refine_by_simulation(
     engine : {"numpy", "compiled"}, default="numpy"
     admissible : callable or None, default=None
         ``admissible(program)`` must hold at every step kept (a step where it does not is
-        rejected like a diverged one), for example "no pole outside the unit circle".
+        rejected like a diverged one), for example "no pole outside the unit circle". Not
+        asked of a start where it fails: that start is refined without it.
 
     Returns
     -------
@@ -71,6 +72,8 @@ def refine_by_simulation(
     mask = program.codes == -1
     if not mask.any():
         return program, simulation_sse(program, data, engine)
+    if admissible is not None and not admissible(program):
+        admissible = None
     differences = ForwardDifferences(
         lambda theta: simulation_residuals(program.with_constants(theta), data, engine), 1e-7,
         1e-3, None if admissible is None else lambda theta: admissible(

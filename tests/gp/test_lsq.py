@@ -48,6 +48,16 @@ def test_a_diverged_trial_is_never_accepted():
     assert np.isfinite(differences.best_cost)
 
 
+def test_a_step_where_the_admissible_test_fails_is_rejected():
+    # The optimum (1, 0) lies where admissible() fails; the search stops short of it.
+    differences = ForwardDifferences(lambda theta: np.array([theta[0] - 1.0, 0.1 * theta[1]]),
+                                     1e-7, 1e-3, admissible=lambda theta: theta[0] < 0.5)
+    theta = levenberg_marquardt(differences.residual, differences.jacobian,
+                                np.array([0.0, 1.0]), 60, relative_tolerance=0.0)
+    assert 0.45 < theta[0] < 0.5 and abs(theta[1]) < 1.0
+    assert differences.best_cost == float((theta[0] - 1.0) ** 2 + (0.1 * theta[1]) ** 2)
+
+
 def test_a_start_at_the_edge_of_divergence_stays():
     # A shifted run diverges, so there is no Jacobian: the start comes back unchanged.
     def run(theta):

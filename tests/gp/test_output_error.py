@@ -45,3 +45,28 @@ def test_a_diverging_start_comes_back_unchanged(free_run):
     start = parse("2 * x0 + x1", ["x0", "x1"], FS)  # a pole outside the unit circle
     refined, sse = refine_by_simulation(start, data)
     assert refined == start and sse == np.inf
+
+
+def _pole(program) -> float:
+    """The coefficient of x0 in ``a * x0 + ...``: the pole of these first-order models."""
+    return float(program.constants[program.codes == -1][0])
+
+
+def test_an_admissible_test_holds_at_every_step_kept(free_run):
+    data = free_run()
+    start = parse("0.8 * x0 + 0.15 * tanh(1.5 * x1)", ["x0", "x1"], FS)
+    free, _ = refine_by_simulation(start, data, n_iter=30)
+    assert abs(_pole(free) - 0.9) < 1e-5  # unguarded, the pole goes past 0.85
+    guarded, sse = refine_by_simulation(start, data, n_iter=30,
+                                        admissible=lambda program: _pole(program) <= 0.85)
+    assert 0.8 < _pole(guarded) <= 0.85
+    assert sse == simulation_sse(guarded, data) < simulation_sse(start, data)
+
+
+def test_a_start_that_fails_the_admissible_test_is_refined_without_it(free_run):
+    data = free_run()
+    start = parse("0.8 * x0 + 0.15 * tanh(1.5 * x1)", ["x0", "x1"], FS)
+    unguarded = refine_by_simulation(start, data, n_iter=30)
+    refused = refine_by_simulation(start, data, n_iter=30,
+                                   admissible=lambda program: _pole(program) > 0.95)
+    assert refused[0] == unguarded[0] and refused[1] == unguarded[1]

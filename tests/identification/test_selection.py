@@ -336,18 +336,23 @@ def test_a_pole_outside_the_circle_is_unstable_where_the_records_say_the_plant_i
     records, layout = _second_order_records(0.8)
     names = ["x0", "x1", "x2"]
     outside = parse("1.6 * x0 + 0.2 * x1 - 1.002 * x2", names, FS)  # |poles| = sqrt(1.002)
-    inside = parse("1.6 * x0 + 0.2 * x1 - 0.81 * x2", names, FS)
+    # Further from the plant than the one outside, so only stability ranks it first.
+    inside = parse("1.6 * x0 + 0.2 * x1 - 0.7 * x2", names, FS)
     # The stress input alone keeps the one outside in the band: only its pole demotes it.
     stress = _stress_runs(records, layout, output_band(records, 1.0), np.random.default_rng(0))
     assert simulate(outside, 0.0, 1.0, stress) is not None
     front = [(outside, 0.1, 0.0, 1.0), (inside, 0.5, 0.0, 1.0)]
+    # max_terms=1 keeps the candidates' weights (term models get them refitted by least
+    # squares, which would move the outside pole back in) while the baseline says whether
+    # the plant is stable.
     choice = choose_model(front, records, None, layout, max_terms=1, refine=False,
                           divergence_margin=1.0, engine="numpy",
                           random_state=np.random.default_rng(0), baseline=linear_program(FS, 3),
                           selection_rule="lowest_error")
     rows = choice.rows
     np.testing.assert_allclose(rows[0]["pole_radius"], np.sqrt(1.002), rtol=1e-9)
-    np.testing.assert_allclose(rows[1]["pole_radius"], 0.9, rtol=1e-9)
+    np.testing.assert_allclose(rows[1]["pole_radius"], np.sqrt(0.7), rtol=1e-9)
+    assert rows[1]["refined_sse"] > rows[0]["refined_sse"]
     assert [row["stable"] for row in rows[:2]] == [False, True]
     assert rows[1]["chosen"]
     # Without a baseline to say the plant is stable, the pole is left to the stress input.
@@ -355,6 +360,22 @@ def test_a_pole_outside_the_circle_is_unstable_where_the_records_say_the_plant_i
                          divergence_margin=1.0, engine="numpy",
                          random_state=np.random.default_rng(0), selection_rule="lowest_error")
     assert [row["stable"] for row in alone.rows] == [True, True]
+    assert alone.rows[0]["chosen"]
+
+
+def test_a_primitive_without_a_derivative_leaves_the_poles_unknown_and_the_model_ranked():
+    from skgp_ehsi.gp.primitives import make_function
+
+    cube = make_function(lambda x: x * x * x, "cube", 1)
+    functions = FunctionSet.from_names(["add", "sub", "mul", cube])
+    records, layout = _second_order_records(0.8)
+    model = parse("1.6 * x0 + 0.2 * cube(x1) - 0.8 * x2", ["x0", "x1", "x2"], functions)
+    assert np.isnan(_pole_radius(model, layout, _resting_point(records)))
+    choice = choose_model([(model, 0.1, 0.0, 1.0)], records, None, layout, max_terms=1,
+                          refine=False, divergence_margin=1.0, engine="numpy",
+                          random_state=np.random.default_rng(0),
+                          baseline=linear_program(functions, 3), selection_rule="lowest_error")
+    assert choice.rows[0]["stable"]
 
 
 def test_an_integrators_pole_on_the_circle_is_allowed():
