@@ -54,7 +54,7 @@ from ..gp.simulation import (
     output_band,
     simulate,
 )
-from ..gp.terms import prune_terms, term_bases, weigh_terms, weighted_program
+from ..gp.terms import prune_terms, weigh_terms
 from .orders import halves
 
 __all__ = ["RANKINGS", "SELECTION_RULES", "Choice", "blocked_cv_folds", "choose_model",
@@ -196,13 +196,6 @@ def choose_model(
         # Lexicographic: stable before unstable, then the error.
         best = int(np.lexsort((ranks, ~stable))[0])
     chosen = programs[best]
-    if max_terms > 1 and refine and selection_rule == "one_standard_error" and stable[best]:
-        pool = np.flatnonzero(stable)
-        limit = min((scores[i] for i in pool), key=lambda score: score.rms).rms_limit
-        chosen = _drop_terms_within(
-            chosen, limit, lambda program: _refined_score(
-                program, layout, bases, one_step, fit_runs, test_runs, folds, band, stress,
-                rest, stable_plant, max_terms, engine))
     if test_runs and refine:
         whole = make_simulation_data(_joined(fitted, held_out, layout.max_lag), layout, None,
                                      band=band)
@@ -292,49 +285,6 @@ def _blocked_cv_score(program: Program, folds, layout: SimulationLayout, band,
     # are stretches of one record.
     return held_out_score(np.concatenate([e for pair in zip(*per_fold, strict=True)
                                           for e in pair]))
-
-
-def _refined_score(program: Program, layout, bases, one_step, fit_runs, test_runs, folds,
-                   band, stress, rest, stable_plant: bool, max_terms: int, engine: str):
-    """``(program, score)`` for a reduced model: its weights refitted by one-step least
-    squares, its constants refined by free run, scored as the candidates were (None if it
-    fails the candidates' stability tests or its weights cannot be fitted)."""
-    weighed = weigh_terms(program, program.size, bases, one_step.y, one_step.sample_weight)
-    if weighed is None:
-        return None
-    unrefined = weighed[0]
-    refined, _ = refine_by_simulation(
-        unrefined, fit_runs, engine=engine,
-        admissible=_pole_bound(unrefined, layout, rest) if stable_plant else None)
-    if simulate(refined, 0.0, 1.0, stress, engine=engine) is None or (
-            stable_plant and _outside_the_circle(_pole_radius(refined, layout, rest))):
-        return None
-    if folds is None:
-        return refined, _free_run_score(refined, test_runs or fit_runs, engine)
-    return refined, _blocked_cv_score(unrefined, folds, layout, band, max_terms, True, engine)
-
-
-def _drop_terms_within(program: Program, limit: float, rescore) -> Program:
-    """Backward elimination on the chosen model: the term whose removal (``rescore`` refits
-    and scores what is left) gives the lowest RMS goes while that RMS stays within ``limit``
-    (the one-standard-error rule, applied to the terms of one model as it is to the
-    candidates); the last term always stays."""
-    while True:
-        bases = term_bases(program, None)
-        if len(bases) < 2:
-            return program
-        trials = []
-        for drop in range(len(bases)):
-            kept = [basis for k, basis in enumerate(bases) if k != drop]
-            result = rescore(weighted_program(program, kept, [1.0] * len(kept), 0.0))
-            if result is not None and np.isfinite(result[1].rms):
-                trials.append((result[1].rms, drop, result[0]))
-        if not trials:
-            return program
-        rms, _, reduced = min(trials, key=lambda trial: trial[:2])
-        if rms > limit:
-            return program
-        program = reduced
 
 
 def _resting_point(records: Sequence[Trajectory]) -> tuple[float, np.ndarray]:
