@@ -25,8 +25,8 @@ excite it, so on such records the refinement of a candidate without a pole outsi
 the steps that would put one there. The test needs the linear baseline, so it applies to term
 models (``max_terms`` > 1, a function set with ``add`` and ``mul``), and it covers the
 ranked candidates' refinement, not the fold models of ``ranking="blocked_cv"`` or of the
-structure check. A candidate that fails either test is ranked after
-every candidate that does not.
+structure check. A candidate that fails either test is ranked after every candidate that
+does not.
 """
 
 from __future__ import annotations
@@ -140,6 +140,9 @@ def choose_model(
     rest = _resting_point(fitted)
     stable_plant = baseline is not None and _least_squares_is_stable(baseline, layout, bases,
                                                                      one_step, rest)
+
+    def keeps_poles(program):  # the refinement's step test, where the plant is stable
+        return _pole_bound(program, layout, rest) if stable_plant else None
     order = np.argsort([entry[1] for entry in front], kind="stable")[:N_CANDIDATES]
     candidates = [(index, *front[index]) for index in order.tolist()]
     if baseline is not None:
@@ -163,10 +166,9 @@ def choose_model(
             program = scaled_program(simplify(raw), intercept, slope)
         before = simulation_sse(program, fit_runs, engine)
         unrefined = program
-        keeps_poles = _pole_bound(program, layout, rest) if stable_plant else None
         if refine:
             program, after = refine_by_simulation(program, fit_runs, engine=engine,
-                                                  admissible=keeps_poles)
+                                                  admissible=keeps_poles(program))
         else:
             after = before
         held = simulation_sse(program, test_runs, engine) if test_runs else np.nan
@@ -199,9 +201,8 @@ def choose_model(
     if test_runs and refine:
         whole = make_simulation_data(_joined(fitted, held_out, layout.max_lag), layout, None,
                                      band=band)
-        chosen, _ = refine_by_simulation(
-            chosen, whole, engine=engine,
-            admissible=_pole_bound(chosen, layout, rest) if stable_plant else None)
+        chosen, _ = refine_by_simulation(chosen, whole, engine=engine,
+                                         admissible=keeps_poles(chosen))
     for k, row in enumerate(rows):
         row["chosen"] = k == best
     return Choice(chosen, rows)
