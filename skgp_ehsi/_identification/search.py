@@ -225,6 +225,8 @@ class SearchMixin:
                 refine=self.refine_by_free_run, divergence_margin=self.divergence_margin,
                 engine=config.engine, random_state=np.random.default_rng(seed),
                 selection_rule=self.selection_rule, baseline=baseline, ranking=self.ranking,
+                seed_terms=parse_seed_programs(self.seed_programs, names, config.function_set,
+                                               config.max_depth, config.max_size),
             )
             program, candidates = choice.program, pd.DataFrame(choice.rows)
         else:

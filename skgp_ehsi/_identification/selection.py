@@ -54,7 +54,7 @@ from ..gp.simulation import (
     output_band,
     simulate,
 )
-from ..gp.terms import prune_terms, weigh_terms
+from ..gp.terms import prune_terms, term_bases, weigh_terms
 from .orders import halves
 
 __all__ = ["RANKINGS", "SELECTION_RULES", "Choice", "blocked_cv_folds", "choose_model",
@@ -115,6 +115,7 @@ def choose_model(
     selection_rule: str,
     baseline: Program | None = None,
     ranking: str = "in_sample",
+    seed_terms: Sequence[Program] = (),
 ) -> Choice:
     """The candidate chosen by ``selection_rule`` (see the module docstring).
 
@@ -122,6 +123,8 @@ def choose_model(
     candidates with ``front_index`` -1, so that a nonlinear model is reported only where it
     wins the ranking. ``ranking="blocked_cv"`` (without ``held_out``) ranks each candidate by
     :func:`_blocked_cv_score` instead of its free run on the records it was refined on.
+    ``seed_terms`` (for term models, the prior-knowledge programs) are offered to every
+    candidate that lacks one of their terms: it is ranked a second time with them added.
     """
     if selection_rule not in SELECTION_RULES:
         raise ValueError(f"selection_rule must be one of {SELECTION_RULES}, "
@@ -164,28 +167,36 @@ def choose_model(
                                       one_step.y, one_step.sample_weight)
         else:
             program = scaled_program(simplify(raw), intercept, slope)
-        before = simulation_sse(program, fit_runs, engine)
-        unrefined = program
-        if refine:
-            program, after = refine_by_simulation(program, fit_runs, engine=engine,
-                                                  admissible=keeps_poles(program))
-        else:
-            after = before
-        held = simulation_sse(program, test_runs, engine) if test_runs else np.nan
-        radius = _pole_radius(program, layout, rest)
-        stable = (simulate(program, 0.0, 1.0, stress, engine=engine) is not None
-                  and not (stable_plant and _outside_the_circle(radius)))
-        if folds is None:
-            score = _free_run_score(program, test_runs or fit_runs, engine)
-        else:
-            score = _blocked_cv_score(unrefined, folds, layout, band, max_terms, refine,
-                                      engine)
-        rows.append({"front_index": index, "size": program.size, "fitness_loss": loss,
-                     "free_run_sse": before, "refined_sse": after, "held_out_sse": held,
-                     "ranked_rms": score.rms, "ranked_rms_limit": score.rms_limit,
-                     "pole_radius": radius, "stable": stable})
-        programs.append(program)
-        scores.append(score)
+        for form in (0, 1):
+            if form == 1:  # the refined candidate with the seed terms it lacks
+                if max_terms == 1 or not refine:
+                    break
+                program = _with_seed_terms(programs[-1], seed_terms, bases, one_step)
+                if program is None:
+                    break
+            before = simulation_sse(program, fit_runs, engine)
+            unrefined = program
+            if refine:
+                program, after = refine_by_simulation(program, fit_runs, engine=engine,
+                                                      admissible=keeps_poles(program))
+            else:
+                after = before
+            held = simulation_sse(program, test_runs, engine) if test_runs else np.nan
+            radius = _pole_radius(program, layout, rest)
+            stable = (simulate(program, 0.0, 1.0, stress, engine=engine) is not None
+                      and not (stable_plant and _outside_the_circle(radius)))
+            if folds is None:
+                score = _free_run_score(program, test_runs or fit_runs, engine)
+            else:
+                score = _blocked_cv_score(unrefined, folds, layout, band, max_terms, refine,
+                                          engine)
+            rows.append({"front_index": index, "size": program.size, "fitness_loss": loss,
+                         "free_run_sse": before, "refined_sse": after, "held_out_sse": held,
+                         "ranked_rms": score.rms, "ranked_rms_limit": score.rms_limit,
+                         "pole_radius": radius, "stable": stable,
+                         "seed_terms_added": form == 1})
+            programs.append(program)
+            scores.append(score)
     stable = np.array([row["stable"] for row in rows])
     if selection_rule == "one_standard_error":
         # Among the stable candidates if there are any: stability is never traded for size.
@@ -206,6 +217,39 @@ def choose_model(
     for k, row in enumerate(rows):
         row["chosen"] = k == best
     return Choice(chosen, rows)
+
+
+def _with_seed_terms(program: Program, seed_terms: Sequence[Program], bases,
+                     one_step) -> Program | None:
+    """``program`` with the terms of ``seed_terms`` it lacks (compared by structure, constants
+    aside) added and every weight refitted by one-step least squares; None if it lacks none
+    or the sum is not a valid weighted model.
+
+    Evolution weighs terms one step ahead with their constants as they are, and a term of
+    prior knowledge such as a Coulomb friction ``tanh(10 * speed)`` earns little there until
+    its constant is refined by free run: so each candidate is also ranked with it.
+    """
+    have = {program.codes[s:e].tobytes() for s, e in term_bases(program, None)}
+    missing = []
+    for seed in seed_terms:
+        for s, e in term_bases(seed, None):
+            key = seed.codes[s:e].tobytes()
+            if key not in have:
+                have.add(key)
+                missing.append(Program(seed.codes[s:e], seed.constants[s:e],
+                                       program.function_set, validate=False))
+    if not missing:
+        return None
+    add = program.function_set.code("add")
+    codes = [np.array([add] * len(missing), dtype=np.int32), program.codes]
+    constants = [np.zeros(len(missing)), program.constants]
+    for term in missing:
+        codes.append(term.codes)
+        constants.append(term.constants)
+    summed = Program(np.concatenate(codes), np.concatenate(constants), program.function_set,
+                     validate=False)
+    weighted = weigh_terms(summed, summed.size, bases, one_step.y, one_step.sample_weight)
+    return None if weighted is None else weighted[0]
 
 
 def structure_score(programs: Sequence[Program], per_output: Sequence[Sequence[Trajectory]],
