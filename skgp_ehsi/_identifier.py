@@ -167,7 +167,9 @@ engine, random_state, verbose
         the single-tree identifier of earlier versions.
         Under a simulation fitness, ``metric`` is computed on the simulated outputs, and
         linear scaling and constant fitting stay one-step least squares (see Notes).
-        ``seed_programs`` use the names of ``feature_names_``.
+        ``seed_programs`` use the names of ``feature_names_``. For term models with
+        ``refine_by_free_run``, every ranked candidate that lacks a term of the seed programs
+        is also ranked with it added and its constants refined by free run.
 
     Attributes
     ----------
@@ -196,7 +198,8 @@ engine, random_state, verbose
         always rank too; size, fitness loss, free-run SSE before and after refinement,
         held-out SSE, the free-run RMS they were ranked by and one standard error above it,
         the largest pole modulus of their linearisation at the records' mean output and
-        input, stability, which one was chosen); otherwise None.
+        input, stability, whether the seed programs' terms were added, which one was
+        chosen); otherwise None.
     output_lags_, input_lags_ : int
         The lags used: the settings, or those chosen for ``"auto"``.
     speed_ : {"derived", "measured"} or None

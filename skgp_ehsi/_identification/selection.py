@@ -27,6 +27,14 @@ models (``max_terms`` > 1, a function set with ``add`` and ``mul``), and it cove
 ranked candidates' refinement, not the fold models of ``ranking="blocked_cv"`` or of the
 structure check. A candidate that fails either test is ranked after every candidate that
 does not.
+
+Prior knowledge is offered at this stage too: for term models, a refined candidate that lacks
+a term of the seed programs (compared by structure, constants aside) is ranked a second time
+with those terms added, its weights refitted by one-step least squares and all its constants
+refined by free run. Evolution weighs terms one step ahead with their constants as they are,
+where a Coulomb friction ``tanh(10 * speed)`` earns little until free run has refined its
+gain; the one-standard-error rule keeps the smaller form unless the larger one is better by
+more than one standard error.
 """
 
 from __future__ import annotations
@@ -229,6 +237,8 @@ def _with_seed_terms(program: Program, seed_terms: Sequence[Program], bases,
     prior knowledge such as a Coulomb friction ``tanh(10 * speed)`` earns little there until
     its constant is refined by free run: so each candidate is also ranked with it.
     """
+    if not seed_terms:
+        return None
     have = {program.codes[s:e].tobytes() for s, e in term_bases(program, None)}
     missing = []
     for seed in seed_terms:

@@ -385,3 +385,40 @@ def test_an_integrators_pole_on_the_circle_is_allowed():
     np.testing.assert_allclose(_pole_radius(integrator, layout, _resting_point(records)), 1.0,
                                atol=POLE_TOLERANCE)
     assert _pole_radius(integrator, layout, _resting_point(records)) <= 1.0 + POLE_TOLERANCE
+
+
+# -- seed terms offered to every candidate --------------------------------------------------------
+def _seeded_choice(record, front_text, seeds, rule="one_standard_error"):
+    u, y = record(240)
+    front = [(parse(front_text, ["x0", "x1"], FS), 0.1, 0.0, 1.0)]
+    return choose_model(front, [_trajectory(u, y)], None, LAYOUT_U, max_terms=8, refine=True,
+                        divergence_margin=1.0, engine="numpy",
+                        random_state=np.random.default_rng(0), selection_rule=rule,
+                        seed_terms=[parse(text, ["x0", "x1"], FS) for text in seeds])
+
+
+@pytest.mark.parametrize("rule", SELECTION_RULES)
+def test_a_candidate_without_the_seeds_term_is_ranked_again_with_it_refined(record, rule):
+    # The plant is 0.9 y + 0.1 tanh(2 u): the linear candidate lacks the tanh, and the seed's
+    # tanh(1.5 u) earns its place once free run refines its gain to 2.
+    choice = _seeded_choice(record, "0.9 * x0 + 0.05 * x1", ["tanh(1.5 * x1)"], rule)
+    rows = choice.rows
+    assert [row["seed_terms_added"] for row in rows] == [False, True]
+    assert rows[1]["refined_sse"] < 1e-4 * rows[0]["refined_sse"]
+    assert [row["chosen"] for row in rows] == [False, True]
+    inner = choice.program.constants[choice.program.codes == -1]
+    assert np.min(np.abs(np.abs(inner) - 2.0)) < 1e-2  # 1.996 here: LM stops near it
+
+
+def test_a_candidate_that_holds_the_seeds_term_is_ranked_once(record):
+    # Compared by structure: tanh(0.7 u) is the seed's tanh(c u) whatever c.
+    choice = _seeded_choice(record, "0.9 * x0 + 0.2 * tanh(0.7 * x1)", ["tanh(1.5 * x1)"])
+    assert [row["seed_terms_added"] for row in choice.rows] == [False]
+
+
+def test_only_the_seed_terms_a_candidate_lacks_are_added(record):
+    choice = _seeded_choice(record, "0.9 * x0 + 0.2 * tanh(0.7 * x1)",
+                            ["tanh(1.5 * x1) + x0 * x1"])
+    assert [row["seed_terms_added"] for row in choice.rows] == [False, True]
+    assert choice.rows[1]["size"] > choice.rows[0]["size"]
+    assert choice.program.to_infix(["y", "u"]).count("tanh") == 1
