@@ -46,7 +46,6 @@ import numpy as np
 
 from .._common.results import scaled_program
 from ..dynamics.linearization import linearize
-from ..gp.codes import CONSTANT
 from ..gp.evaluate import evaluate
 from ..gp.fitness import linear_scaling
 from ..gp.holdout import HeldOutScore, held_out_score, select_order
@@ -77,10 +76,6 @@ RANKINGS = ("in_sample", "blocked_cv")
 
 #: How many of the front's lowest-loss programs are refined and ranked.
 N_CANDIDATES = 5
-#: Terms of a candidate's flat weighted sum up to this many nodes (a product of three
-#: regressors with an offset, ``(c + x0) * x1``, has 5) are offered back to it at refinement
-#: when the one-step pruning removed them; larger ones are the bloat that pruning is for.
-SMALL_TERM = 7
 #: A pole counts as outside the unit circle beyond this: an integrator of the increment form
 #: (no term in the output) has its pole on the circle up to rounding.
 POLE_TOLERANCE = 1e-9
@@ -169,10 +164,8 @@ def choose_model(
             # Every sum split and re-weighted: one flat weighted sum of the evolved terms,
             # however deep crossover nested them (the refinement below replaces the scaling
             # the fitness found).
-            simple = simplify(raw)
-            program = prune_terms(simple, None, bases, one_step.y, one_step.sample_weight)
-            flat = prune_terms(simple, None, bases, one_step.y, one_step.sample_weight,
-                               tolerance=0.0)
+            program = prune_terms(simplify(raw), None, bases, one_step.y,
+                                  one_step.sample_weight)
             pruned = prune_subtrees(program, one_step.rows, one_step.y,
                                     one_step.sample_weight, linear_scaling=True)
             if pruned is not program:  # scaled as it was scored, then the weights refitted
@@ -181,13 +174,12 @@ def choose_model(
                 program = prune_terms(scaled_program(pruned, *scaling), None, bases,
                                       one_step.y, one_step.sample_weight)
         else:
-            program = flat = scaled_program(simplify(raw), intercept, slope)
+            program = scaled_program(simplify(raw), intercept, slope)
         for form in (0, 1):
-            if form == 1:  # the refined candidate with the terms offered to it
+            if form == 1:  # the refined candidate with the seed terms it lacks
                 if max_terms == 1 or not refine:
                     break
-                offered = [*seed_terms, *_small_terms(flat)]
-                program = _with_offered_terms(programs[-1], offered)
+                program = _with_seed_terms(programs[-1], seed_terms, bases, one_step)
                 if program is None:
                     break
             before = simulation_sse(program, fit_runs, engine)
@@ -210,7 +202,7 @@ def choose_model(
                          "free_run_sse": before, "refined_sse": after, "held_out_sse": held,
                          "ranked_rms": score.rms, "ranked_rms_limit": score.rms_limit,
                          "pole_radius": radius, "stable": stable,
-                         "terms_offered": form == 1})
+                         "seed_terms_added": form == 1})
             programs.append(program)
             scores.append(score)
     stable = np.array([row["stable"] for row in rows])
@@ -235,44 +227,40 @@ def choose_model(
     return Choice(chosen, rows)
 
 
-def _small_terms(program: Program) -> list[Program]:
-    """The terms of ``program`` (a flat weighted sum) of at most ``SMALL_TERM`` nodes."""
-    return [Program(program.codes[s:e], program.constants[s:e], program.function_set,
-                    validate=False)
-            for s, e in term_bases(program, None) if e - s <= SMALL_TERM]
+def _with_seed_terms(program: Program, seed_terms: Sequence[Program], bases,
+                     one_step) -> Program | None:
+    """``program`` with the terms of ``seed_terms`` it lacks (compared by structure, constants
+    aside) added and every weight refitted by one-step least squares; None if it lacks none
+    or the sum is not a valid weighted model.
 
-
-def _with_offered_terms(program: Program, offered: Sequence[Program]) -> Program | None:
-    """``program`` (refined) plus the terms of ``offered`` it lacks (compared by structure,
-    constants aside), each with weight 0; None if it lacks none.
-
-    Started at weight 0 the sum is the refined candidate itself, so its own refinement can
-    only lower the free-run error. Evolution weighs terms one step ahead with their constants
-    as they are: a term of prior knowledge such as a Coulomb friction ``tanh(10 * speed)``
-    earns little there until free run has refined its gain, and a slow drift in a model of the
-    increment earns nothing one step ahead and is pruned, though it builds up over a free run.
+    Evolution weighs terms one step ahead with their constants as they are, and a term of
+    prior knowledge such as a Coulomb friction ``tanh(10 * speed)`` earns little there until
+    its constant is refined by free run: so each candidate is also ranked with it.
     """
-    if not offered:
+    if not seed_terms:
         return None
     have = {program.codes[s:e].tobytes() for s, e in term_bases(program, None)}
     missing = []
-    for term in offered:
-        for s, e in term_bases(term, None):
-            key = term.codes[s:e].tobytes()
+    for seed in seed_terms:
+        for s, e in term_bases(seed, None):
+            key = seed.codes[s:e].tobytes()
             if key not in have:
                 have.add(key)
-                missing.append((term.codes[s:e], term.constants[s:e]))
+                missing.append(Program(seed.codes[s:e], seed.constants[s:e],
+                                       program.function_set, validate=False))
     if not missing:
         return None
-    function_set = program.function_set
-    head = [function_set.code("add")] * len(missing)
-    codes, constants = [np.array(head, dtype=np.int32), program.codes], [
-        np.zeros(len(missing)), program.constants]
-    for term_codes, term_constants in missing:
-        codes += [np.array([function_set.code("mul"), CONSTANT], dtype=np.int32), term_codes]
-        constants += [np.zeros(2), term_constants]
-    return Program(np.concatenate(codes), np.concatenate(constants), function_set,
-                   validate=False)
+    add = program.function_set.code("add")
+    codes = [np.array([add] * len(missing), dtype=np.int32), program.codes]
+    constants = [np.zeros(len(missing)), program.constants]
+    for term in missing:
+        codes.append(term.codes)
+        constants.append(term.constants)
+    summed = Program(np.concatenate(codes), np.concatenate(constants), program.function_set,
+                     validate=False)
+    weighted = weigh_terms(summed, summed.size, bases, one_step.y, one_step.sample_weight)
+    return None if weighted is None else weighted[0]
+
 
 def structure_score(programs: Sequence[Program], per_output: Sequence[Sequence[Trajectory]],
                     layout: SimulationLayout, *, divergence_margin: float, max_terms: int,

@@ -140,12 +140,9 @@ def test_the_linear_baseline_is_ranked_with_the_candidates_and_wins_over_a_wrong
                           random_state=np.random.default_rng(0), baseline=linear_program(FS, 2),
                           selection_rule=rule)
     rows = choice.rows
-    # The subtree pruning rewrites tanh(u * u), so the candidate is ranked a second time with
-    # that term offered back.
-    assert [(row["front_index"], row["terms_offered"]) for row in rows] == [
-        (0, False), (0, True), (-1, False)]
-    assert rows[2]["held_out_sse"] < min(rows[0]["held_out_sse"], rows[1]["held_out_sse"])
-    assert [row["chosen"] for row in rows] == [False, False, True]
+    assert [row["front_index"] for row in rows] == [0, -1]
+    assert rows[1]["held_out_sse"] < rows[0]["held_out_sse"]
+    assert [row["chosen"] for row in rows] == [False, True]
     assert "tanh" not in choice.program.to_infix(["y", "u"])
 
 
@@ -406,7 +403,7 @@ def test_a_candidate_without_the_seeds_term_is_ranked_again_with_it_refined(reco
     # tanh(1.5 u) earns its place once free run refines its gain to 2.
     choice = _seeded_choice(record, "0.9 * x0 + 0.05 * x1", ["tanh(1.5 * x1)"], rule)
     rows = choice.rows
-    assert [row["terms_offered"] for row in rows] == [False, True]
+    assert [row["seed_terms_added"] for row in rows] == [False, True]
     assert rows[1]["refined_sse"] < 1e-4 * rows[0]["refined_sse"]
     assert [row["chosen"] for row in rows] == [False, True]
     inner = choice.program.constants[choice.program.codes == -1]
@@ -416,12 +413,12 @@ def test_a_candidate_without_the_seeds_term_is_ranked_again_with_it_refined(reco
 def test_a_candidate_that_holds_the_seeds_term_is_ranked_once(record):
     # Compared by structure: tanh(0.7 u) is the seed's tanh(c u) whatever c.
     choice = _seeded_choice(record, "0.9 * x0 + 0.2 * tanh(0.7 * x1)", ["tanh(1.5 * x1)"])
-    assert [row["terms_offered"] for row in choice.rows] == [False]
+    assert [row["seed_terms_added"] for row in choice.rows] == [False]
 
 
 def test_only_the_seed_terms_a_candidate_lacks_are_added(record):
     choice = _seeded_choice(record, "0.9 * x0 + 0.2 * tanh(0.7 * x1)",
                             ["tanh(1.5 * x1) + x0 * x1"])
-    assert [row["terms_offered"] for row in choice.rows] == [False, True]
+    assert [row["seed_terms_added"] for row in choice.rows] == [False, True]
     assert choice.rows[1]["size"] > choice.rows[0]["size"]
     assert choice.program.to_infix(["y", "u"]).count("tanh") == 1
