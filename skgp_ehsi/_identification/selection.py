@@ -46,7 +46,6 @@ import numpy as np
 
 from .._common.results import scaled_program
 from ..dynamics.linearization import linearize
-from ..gp.codes import CONSTANT
 from ..gp.evaluate import evaluate
 from ..gp.fitness import linear_scaling
 from ..gp.holdout import HeldOutScore, held_out_score, select_order
@@ -180,7 +179,7 @@ def choose_model(
             if form == 1:  # the refined candidate with the seed terms it lacks
                 if max_terms == 1 or not refine:
                     break
-                program = _with_seed_terms(programs[-1], seed_terms)
+                program = _with_seed_terms(programs[-1], seed_terms, bases, one_step)
                 if program is None:
                     break
             before = simulation_sse(program, fit_runs, engine)
@@ -228,15 +227,15 @@ def choose_model(
     return Choice(chosen, rows)
 
 
-def _with_seed_terms(program: Program, seed_terms: Sequence[Program]) -> Program | None:
-    """``program`` (refined) plus the terms of ``seed_terms`` it lacks (compared by
-    structure, constants aside), each with weight 0; None if it lacks none.
+def _with_seed_terms(program: Program, seed_terms: Sequence[Program], bases,
+                     one_step) -> Program | None:
+    """``program`` with the terms of ``seed_terms`` it lacks (compared by structure, constants
+    aside) added and every weight refitted by one-step least squares; None if it lacks none
+    or the sum is not a valid weighted model.
 
     Evolution weighs terms one step ahead with their constants as they are, and a term of
     prior knowledge such as a Coulomb friction ``tanh(10 * speed)`` earns little there until
-    its constant is refined by free run: so each candidate is also ranked with it. Started at
-    weight 0 the sum is the refined candidate itself, so its refinement can only lower the
-    free-run error.
+    its constant is refined by free run: so each candidate is also ranked with it.
     """
     if not seed_terms:
         return None
@@ -247,18 +246,21 @@ def _with_seed_terms(program: Program, seed_terms: Sequence[Program]) -> Program
             key = seed.codes[s:e].tobytes()
             if key not in have:
                 have.add(key)
-                missing.append((seed.codes[s:e], seed.constants[s:e]))
+                missing.append(Program(seed.codes[s:e], seed.constants[s:e],
+                                       program.function_set, validate=False))
     if not missing:
         return None
-    function_set = program.function_set
-    weight = np.array([function_set.code("mul"), CONSTANT], dtype=np.int32)
-    codes = [np.full(len(missing), function_set.code("add"), dtype=np.int32), program.codes]
+    add = program.function_set.code("add")
+    codes = [np.array([add] * len(missing), dtype=np.int32), program.codes]
     constants = [np.zeros(len(missing)), program.constants]
-    for term_codes, term_constants in missing:
-        codes += [weight, term_codes]
-        constants += [np.zeros(2), term_constants]
-    return Program(np.concatenate(codes), np.concatenate(constants), function_set,
-                   validate=False)
+    for term in missing:
+        codes.append(term.codes)
+        constants.append(term.constants)
+    summed = Program(np.concatenate(codes), np.concatenate(constants), program.function_set,
+                     validate=False)
+    weighted = weigh_terms(summed, summed.size, bases, one_step.y, one_step.sample_weight)
+    return None if weighted is None else weighted[0]
+
 
 def structure_score(programs: Sequence[Program], per_output: Sequence[Sequence[Trajectory]],
                     layout: SimulationLayout, *, divergence_margin: float, max_terms: int,
