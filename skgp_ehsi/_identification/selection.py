@@ -159,6 +159,34 @@ def choose_model(
     if baseline is not None:
         candidates.append((-1, baseline, np.nan, 0.0, 1.0))
     rows, programs, scores = [], [], []
+
+    def rank(program, index, loss, seed_terms_added):
+        """Refine ``program``, score it and add its row; returns the refined program."""
+        before = simulation_sse(program, fit_runs, engine)
+        unrefined = program
+        if refine:
+            program, after = refine_by_simulation(program, fit_runs, engine=engine,
+                                                  admissible=keeps_poles(program))
+        else:
+            after = before
+        held = simulation_sse(program, test_runs, engine) if test_runs else np.nan
+        radius = _pole_radius(program, layout, rest)
+        stable = (simulate(program, 0.0, 1.0, stress, engine=engine) is not None
+                  and not (stable_plant and _outside_the_circle(radius)))
+        if folds is None:
+            score = _free_run_score(program, test_runs or fit_runs, engine)
+        else:
+            score = _blocked_cv_score(unrefined, folds, layout, band, max_terms, refine,
+                                      engine)
+        rows.append({"front_index": index, "size": program.size, "fitness_loss": loss,
+                     "free_run_sse": before, "refined_sse": after, "held_out_sse": held,
+                     "ranked_rms": score.rms, "ranked_rms_limit": score.rms_limit,
+                     "pole_radius": radius, "stable": stable,
+                     "seed_terms_added": seed_terms_added})
+        programs.append(program)
+        scores.append(score)
+        return program
+
     for index, raw, loss, intercept, slope in candidates:
         if max_terms > 1:
             # Every sum split and re-weighted: one flat weighted sum of the evolved terms,
@@ -175,36 +203,11 @@ def choose_model(
                                       one_step.y, one_step.sample_weight)
         else:
             program = scaled_program(simplify(raw), intercept, slope)
-        for form in (0, 1):
-            if form == 1:  # the refined candidate with the seed terms it lacks
-                if max_terms == 1 or not refine:
-                    break
-                program = _with_seed_terms(programs[-1], seed_terms, bases, one_step)
-                if program is None:
-                    break
-            before = simulation_sse(program, fit_runs, engine)
-            unrefined = program
-            if refine:
-                program, after = refine_by_simulation(program, fit_runs, engine=engine,
-                                                      admissible=keeps_poles(program))
-            else:
-                after = before
-            held = simulation_sse(program, test_runs, engine) if test_runs else np.nan
-            radius = _pole_radius(program, layout, rest)
-            stable = (simulate(program, 0.0, 1.0, stress, engine=engine) is not None
-                      and not (stable_plant and _outside_the_circle(radius)))
-            if folds is None:
-                score = _free_run_score(program, test_runs or fit_runs, engine)
-            else:
-                score = _blocked_cv_score(unrefined, folds, layout, band, max_terms, refine,
-                                          engine)
-            rows.append({"front_index": index, "size": program.size, "fitness_loss": loss,
-                         "free_run_sse": before, "refined_sse": after, "held_out_sse": held,
-                         "ranked_rms": score.rms, "ranked_rms_limit": score.rms_limit,
-                         "pole_radius": radius, "stable": stable,
-                         "seed_terms_added": form == 1})
-            programs.append(program)
-            scores.append(score)
+        refined = rank(program, index, loss, seed_terms_added=False)
+        if max_terms > 1 and refine:
+            seeded = _with_seed_terms(refined, seed_terms, bases, one_step)
+            if seeded is not None:
+                rank(seeded, index, loss, seed_terms_added=True)
     stable = np.array([row["stable"] for row in rows])
     if selection_rule == "one_standard_error":
         # Among the stable candidates if there are any: stability is never traded for size.
