@@ -108,8 +108,10 @@ class SearchMixin:
             if self.validation_fraction is not None:
                 trajectories, held_out = split_tails(trajectories, self.validation_fraction,
                                                      self.max_lag_)
-            states = self._evolve(config, layout, trajectories, names, baseline, int(seeds[o]))
-            self._keep(states, names, config, layout, trajectories, held_out, baseline,
+            prior = parse_seed_programs(self.seed_programs, names, config.function_set,
+                                        config.max_depth, config.max_size)
+            states = self._evolve(config, layout, trajectories, prior, baseline, int(seeds[o]))
+            self._keep(states, names, config, layout, trajectories, held_out, baseline, prior,
                        int(seeds[o]))
             estimation.append(trajectories)
         learned = {name: getattr(self, name) for name in (
@@ -187,10 +189,9 @@ class SearchMixin:
         margins[layout.state_slots] = self.divergence_margin
         return tuple(margins.tolist())
 
-    def _evolve(self, config, layout, trajectories, names, baseline, seed):
+    def _evolve(self, config, layout, trajectories, prior, baseline, seed):
         data = one_step_data(trajectories, layout)
-        seeds = parse_seed_programs(self.seed_programs, names, config.function_set,
-                                    config.max_depth, config.max_size)
+        seeds = list(prior)
         if baseline is not None:  # prior knowledge: the model linear in the regressors
             seeds.append(baseline)
         with progress_reporter(self.verbose, self.n_runs, config.generations) as report:
@@ -207,7 +208,7 @@ class SearchMixin:
                 switch_generation=self.switch_generation, fitness_name=self.fitness, **common,
             )
 
-    def _keep(self, states, names, config, layout, trajectories, held_out, baseline,
+    def _keep(self, states, names, config, layout, trajectories, held_out, baseline, prior,
               seed) -> None:
         state = states[best_run(states)]
         front = merged_front(states)
@@ -225,8 +226,7 @@ class SearchMixin:
                 refine=self.refine_by_free_run, divergence_margin=self.divergence_margin,
                 engine=config.engine, random_state=np.random.default_rng(seed),
                 selection_rule=self.selection_rule, baseline=baseline, ranking=self.ranking,
-                seed_terms=parse_seed_programs(self.seed_programs, names, config.function_set,
-                                               config.max_depth, config.max_size),
+                seed_terms=prior,
             )
             program, candidates = choice.program, pd.DataFrame(choice.rows)
         else:
