@@ -96,26 +96,17 @@ def _windowed_rms(model, program, record, start: int, window: int) -> float:
 
 def treated(program, trajectories, layout, pruned: bool, engine: str):
     """``program`` weighted (and pruned) as a ranked candidate, then refined by free run."""
-    from skgp_ehsi._common.results import scaled_program
+    from skgp_ehsi._identification.selection import _whole_model
     from skgp_ehsi.gp.evaluate import evaluate
-    from skgp_ehsi.gp.fitness import linear_scaling
     from skgp_ehsi.gp.output_error import refine_by_simulation
     from skgp_ehsi.gp.parallel import basis_evaluator
-    from skgp_ehsi.gp.pruning import prune_subtrees
     from skgp_ehsi.gp.simulation import make_simulation_data, one_step_data, output_band
-    from skgp_ehsi.gp.terms import prune_terms, weigh_terms
+    from skgp_ehsi.gp.terms import weigh_terms
 
     one_step = one_step_data(trajectories, layout)
     bases = basis_evaluator(one_step.rows, engine)
-    if pruned:
-        program = prune_terms(program, None, bases, one_step.y, one_step.sample_weight)
-        shorter = prune_subtrees(program, one_step.rows, one_step.y, one_step.sample_weight,
-                                 linear_scaling=True)
-        if shorter is not program:
-            scaling = linear_scaling(evaluate(shorter, one_step.rows), one_step.y,
-                                     one_step.sample_weight)
-            program = prune_terms(scaled_program(shorter, *scaling), None, bases, one_step.y,
-                                  one_step.sample_weight)
+    if pruned:  # the identifier's own preparation of a front program (8 terms, unscaled)
+        program = _whole_model(program, 0.0, 1.0, 8, bases, one_step)
     else:
         program = weigh_terms(program, program.size, bases, one_step.y,
                               one_step.sample_weight)[0]

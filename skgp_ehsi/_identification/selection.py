@@ -188,21 +188,7 @@ def choose_model(
         return program
 
     for index, raw, loss, intercept, slope in candidates:
-        if max_terms > 1:
-            # Every sum split and re-weighted: one flat weighted sum of the evolved terms,
-            # however deep crossover nested them (the refinement below replaces the scaling
-            # the fitness found).
-            program = prune_terms(simplify(raw), None, bases, one_step.y,
-                                  one_step.sample_weight)
-            pruned = prune_subtrees(program, one_step.rows, one_step.y,
-                                    one_step.sample_weight, linear_scaling=True)
-            if pruned is not program:  # scaled as it was scored, then the weights refitted
-                scaling = linear_scaling(evaluate(pruned, one_step.rows), one_step.y,
-                                         one_step.sample_weight)
-                program = prune_terms(scaled_program(pruned, *scaling), None, bases,
-                                      one_step.y, one_step.sample_weight)
-        else:
-            program = scaled_program(simplify(raw), intercept, slope)
+        program = _whole_model(raw, intercept, slope, max_terms, bases, one_step)
         refined = rank(program, index, loss, seed_terms_added=False)
         if max_terms > 1 and refine:
             seeded = _with_seed_terms(refined, seed_terms, bases, one_step)
@@ -230,6 +216,26 @@ def choose_model(
     return Choice(chosen, rows)
 
 
+def _whole_model(raw: Program, intercept: float, slope: float, max_terms: int, bases,
+                 one_step) -> Program:
+    """A front program as a whole model, before its refinement: scaled and simplified; for
+    term models one flat weighted sum pruned on the one-step error."""
+    if max_terms <= 1:
+        return scaled_program(simplify(raw), intercept, slope)
+    # Every sum split and re-weighted: one flat weighted sum of the evolved terms, however
+    # deep crossover nested them (the refinement replaces the scaling the fitness found).
+    program = prune_terms(simplify(raw), None, bases, one_step.y, one_step.sample_weight)
+    pruned = prune_subtrees(program, one_step.rows, one_step.y, one_step.sample_weight,
+                            linear_scaling=True)
+    if pruned is program:
+        return program
+    # Scaled as it was scored, then the weights refitted.
+    scaling = linear_scaling(evaluate(pruned, one_step.rows), one_step.y,
+                             one_step.sample_weight)
+    return prune_terms(scaled_program(pruned, *scaling), None, bases, one_step.y,
+                       one_step.sample_weight)
+
+
 def _with_seed_terms(program: Program, seed_terms: Sequence[Program], bases,
                      one_step) -> Program | None:
     """``program`` with the terms of ``seed_terms`` it lacks (compared by structure, constants
@@ -249,16 +255,13 @@ def _with_seed_terms(program: Program, seed_terms: Sequence[Program], bases,
             key = seed.codes[s:e].tobytes()
             if key not in have:
                 have.add(key)
-                missing.append(Program(seed.codes[s:e], seed.constants[s:e],
-                                       program.function_set, validate=False))
+                missing.append((seed.codes[s:e], seed.constants[s:e]))
     if not missing:
         return None
-    add = program.function_set.code("add")
-    codes = [np.array([add] * len(missing), dtype=np.int32), program.codes]
-    constants = [np.zeros(len(missing)), program.constants]
-    for term in missing:
-        codes.append(term.codes)
-        constants.append(term.constants)
+    codes = [np.full(len(missing), program.function_set.code("add"), dtype=np.int32),
+             program.codes, *(term_codes for term_codes, _ in missing)]
+    constants = [np.zeros(len(missing)), program.constants,
+                 *(term_constants for _, term_constants in missing)]
     summed = Program(np.concatenate(codes), np.concatenate(constants), program.function_set,
                      validate=False)
     weighted = weigh_terms(summed, summed.size, bases, one_step.y, one_step.sample_weight)
