@@ -3,14 +3,10 @@ free-run check.
 
 For every structure tried (a speed option and a pair of lags), a model linear in the
 identifier's own regressors (the output, its derivatives, the inputs and the lags, with an
-intercept, by least squares) is scored by a blocked cross-validation of its free run: every
-estimation record is cut into ``ORDER_FOLDS`` contiguous blocks, and in turn each block of
-every record is simulated in free run by the model fitted on the other blocks. The score is the
-pooled RMS error over the folds (a diverged run, or a structure with fewer than
-``ROWS_PER_PARAMETER`` rows per parameter in a fold's fitted part, scores infinity). Four
-folds rather than two halves, because a record whose excitation grows or changes over time (a
-flutter test that ramps its amplitude up) leaves one half without the dynamics the other
-shows. The structure kept is the smallest (fewest
+intercept, by least squares) is fitted on the first half of every estimation record and
+simulated in free run on the second half, and the other way round. The score is the mean of the
+two RMS errors (a diverged run, or a structure with fewer than ``ROWS_PER_PARAMETER`` rows
+per parameter in a half, scores infinity). The structure kept is the smallest (fewest
 regressors of the output and its lags, derivatives included, plus input lags; then, at equal
 count, the one with the derived speed, whose linear span is the same as one more output lag;
 then fewest output lags) whose score is within ``ORDER_TOLERANCE`` of the best (plus a
@@ -30,7 +26,6 @@ and keeps the one its selection rule prefers by a blocked cross-validation of th
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
@@ -43,8 +38,8 @@ from ..gp.program import Program
 from ..gp.simulation import SimulationLayout, Trajectory, make_simulation_data, one_step_data
 from ..gp.terms import linear_program, weigh_terms
 
-__all__ = ["MAX_AUTO_LAG", "ORDER_FOLDS", "ORDER_TOLERANCE", "ROWS_PER_PARAMETER",
-           "choose_structure", "folds", "halves", "selected_products"]
+__all__ = ["MAX_AUTO_LAG", "ORDER_TOLERANCE", "ROWS_PER_PARAMETER", "choose_structure",
+           "halves", "selected_products"]
 
 #: The grid: 0 .. MAX_AUTO_LAG lags of the output and of every input.
 MAX_AUTO_LAG = 8
@@ -52,8 +47,6 @@ MAX_AUTO_LAG = 8
 #: parameter of its linear model (the regressors and the intercept): with fewer, least squares
 #: fits the noise of the half (on 50 samples of 10 inputs, lags 8 and 7 make 90 regressors).
 ROWS_PER_PARAMETER = 2
-#: Contiguous blocks of every record in the order check's cross-validation.
-ORDER_FOLDS = 4
 #: Orders within this relative margin of the best score count as equally good.
 ORDER_TOLERANCE = 0.05
 
@@ -145,41 +138,26 @@ def halves(records: Sequence[Trajectory], max_lag: int) -> tuple[list, list] | N
     return first, second
 
 
-def folds(records: Sequence[Trajectory], max_lag: int,
-          n_folds: int = ORDER_FOLDS) -> list[tuple[list, list]] | None:
-    """``(fitted, simulated)`` record lists of each fold: every record cut into ``n_folds``
-    contiguous blocks, fold ``j`` simulating block ``j`` of every record and fitting on the
-    others (each a record of its own); None if a block is too short for the lags."""
-    blocks = []
-    for t in records:
-        edges = [t.n_samples * j // n_folds for j in range(n_folds + 1)]
-        if min(b - a for a, b in itertools.pairwise(edges)) < max_lag + 2:
-            return None
-        blocks.append([t.take(slice(a, b)) for a, b in itertools.pairwise(edges)])
-    return [([part for record in blocks for k, part in enumerate(record) if k != j],
-             [record[j] for record in blocks]) for j in range(n_folds)]
-
-
 def blocked_score(layout: SimulationLayout, records: Sequence[Trajectory], band,
                   engine: str = "numpy", polynomial: bool = False) -> float:
-    """Pooled free-run RMS of the linear (or ``polynomial``) check model over the folds of
-    :func:`folds`, each block simulated by the model fitted on the others.
+    """Mean free-run RMS of the linear (or ``polynomial``) check model, fitted on each half
+    and run on the other.
 
     The model holds only sums and products, which both engines compute to the same bits, so
     ``engine`` changes the time this takes, not the score."""
-    parts = folds(records, layout.max_lag)
+    parts = halves(records, layout.max_lag)
     if parts is None:
         return np.inf
-    total_sse, total_steps = 0.0, 0
-    for fit_part, test_part in parts:
+    errors = []
+    for fit_part, test_part in (parts, parts[::-1]):
         program = _fit_linear(layout, fit_part, engine, polynomial)
         if program is None:
             return np.inf
         runs = make_simulation_data(test_part, layout, None, band=band)
         with np.errstate(all="ignore"):
-            total_sse += simulation_sse(program, runs, engine)
-        total_steps += runs.n_steps
-    return float(np.sqrt(total_sse / total_steps))
+            sse = simulation_sse(program, runs, engine)
+        errors.append(np.sqrt(sse / runs.n_steps))
+    return float(np.mean(errors))
 
 
 def choose_structure(
