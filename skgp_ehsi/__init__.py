@@ -14,6 +14,7 @@ engine in ``gp`` (no scikit-learn); time-series features, free run and linearisa
 
 from ._common.params import PAPER_SETTINGS
 from ._common.results import SingularModelWarning
+from ._identification.orders import OrderCheckWarning
 from ._identifier import GPSystemIdentifier
 from ._regressor import FitInterruptedWarning, GPRegressor, NonFinitePredictionWarning
 from ._version import __version__
@@ -30,6 +31,7 @@ __all__ = [
     "GPSystemIdentifier",
     "ModelFileError",
     "NonFinitePredictionWarning",
+    "OrderCheckWarning",
     "SingularModelWarning",
     "__version__",
     "from_json",

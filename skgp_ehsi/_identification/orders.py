@@ -26,10 +26,12 @@ and keeps the one its selection rule prefers by a blocked cross-validation of th
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
+from .._common.results import _user_stacklevel
 from ..gp.codes import feature_code
 from ..gp.output_error import simulation_sse
 from ..gp.parallel import basis_evaluator
@@ -38,8 +40,8 @@ from ..gp.program import Program
 from ..gp.simulation import SimulationLayout, Trajectory, make_simulation_data, one_step_data
 from ..gp.terms import linear_program, weigh_terms
 
-__all__ = ["MAX_AUTO_LAG", "ORDER_TOLERANCE", "ROWS_PER_PARAMETER", "choose_structure",
-           "halves", "selected_products"]
+__all__ = ["MAX_AUTO_LAG", "ORDER_TOLERANCE", "ROWS_PER_PARAMETER", "OrderCheckWarning",
+           "choose_structure", "halves", "selected_products", "warn_if_few_scored"]
 
 #: The grid: 0 .. MAX_AUTO_LAG lags of the output and of every input.
 MAX_AUTO_LAG = 8
@@ -51,6 +53,11 @@ ROWS_PER_PARAMETER = 2
 ORDER_TOLERANCE = 0.05
 
 _LINEAR = FunctionSet.from_names(["add", "mul"])
+
+
+class OrderCheckWarning(UserWarning):
+    """The automatic orders rest on few structures: most of those with enough samples for
+    their parameters diverged in the blocked free-run check (see ``orders_``)."""
 
 
 def selected_products(rows: np.ndarray, y: np.ndarray, max_products: int) -> list[tuple]:
@@ -187,7 +194,8 @@ def choose_structure(
             for q in input_grid:
                 layout = make_layout(p, q)
                 table.append({"speed": key, "output_lags": p, "input_lags": q,
-                              "free_run_rms": blocked_score(layout, records, band, engine)})
+                              "free_run_rms": blocked_score(layout, records, band, engine),
+                              "fitted": _fits_on_halves(layout, records)})
                 counts.append((layout.n_derivatives + p + q, -layout.n_derivatives, p))
     scores = np.array([row["free_run_rms"] for row in table])
     if np.isfinite(scores).any():
@@ -223,6 +231,37 @@ def _polynomial_input_lags(make_layout, records, band, output_lags: int,
         return None
     limit = _threshold(scores, band)
     return min(q for q, score in zip(lags, scores, strict=True) if score <= limit)
+
+
+def _fits_on_halves(layout: SimulationLayout, records: Sequence[Trajectory]) -> bool:
+    """Has each half of the records the one-step rows :func:`_fit_linear` needs for the
+    layout's linear model (so an infinite score means a diverged free run)?"""
+    parts = halves(records, layout.max_lag)
+    if parts is None:
+        return False
+    needed = ROWS_PER_PARAMETER * (layout.n_features + 1)
+    return all(one_step_data(part, layout).rows.shape[1] >= needed for part in parts)
+
+
+def warn_if_few_scored(table: Sequence[Mapping], output: int) -> None:
+    """Warn (:class:`OrderCheckWarning`) when fewer than half of the structures with rows
+    enough to be fitted got a finite score: the lags were then chosen among the few
+    structures whose free run stayed in the band, and the check says little about the
+    others."""
+    fitted = [row for row in table if row["fitted"]]
+    scored = [row for row in fitted if np.isfinite(row["free_run_rms"])]
+    if len(fitted) < 2 or 2 * len(scored) >= len(fitted):
+        return
+    rest = (f"rest on {len(scored)} of the {len(fitted)} structures the order check could "
+            "fit: the others" if scored else
+            f"are the smallest structure: all {len(fitted)} structures the order check could "
+            "fit")
+    warnings.warn(
+        f"The automatic orders of output {output} {rest} diverged in free run on one half "
+        "of the estimation records when fitted on the other. The halves may differ (an "
+        "excitation that grows or changes over the record), or the plant may be unstable "
+        "in open loop. See orders_, and consider setting output_lags and input_lags.",
+        OrderCheckWarning, stacklevel=_user_stacklevel())
 
 
 def _threshold(scores: np.ndarray, band: tuple[float, float]) -> float:

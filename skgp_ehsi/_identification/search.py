@@ -34,7 +34,7 @@ from ..gp.schedule import run_with_switch
 from ..gp.simplify import simplify
 from ..gp.simulation import SimulationLayout, make_simulation_data, one_step_data, output_band
 from ..gp.terms import linear_program
-from .orders import choose_structure
+from .orders import choose_structure, warn_if_few_scored
 from .records import trajectory
 from .selection import (
     blocked_cv_folds,
@@ -167,6 +167,7 @@ class SearchMixin:
             speed, p, q, table = choose_structure(structures, band, fixed_output, fixed_input,
                                                  resolved_engine(self.engine),
                                                  product_check=self.product_check)
+            warn_if_few_scored(table, o)
             chosen.append((speed, p, q))
             tables.append(pd.DataFrame(table).assign(output=o))
         self.orders_ = pd.concat(tables, ignore_index=True)

@@ -1,10 +1,12 @@
 """Automatic lags and speed: a blocked free-run check of a linear model in the identifier's
 regressors."""
 
+import warnings
+
 import numpy as np
 import pytest
 
-from skgp_ehsi import GPSystemIdentifier
+from skgp_ehsi import GPSystemIdentifier, OrderCheckWarning
 from skgp_ehsi._identification.orders import (
     MAX_AUTO_LAG,
     ROWS_PER_PARAMETER,
@@ -184,6 +186,11 @@ def test_a_structure_with_too_few_rows_per_parameter_is_not_scored():
         parameters = 1 + (p + 1) + (q + 1)
         if rows < ROWS_PER_PARAMETER * parameters:
             assert np.isinf(score), (p, q, score)
+    # The table says which structures had the rows: an inf elsewhere is a diverged run.
+    for row in table:
+        rows = rows_of_a_half - max(row["output_lags"], row["input_lags"])
+        parameters = 3 + row["output_lags"] + row["input_lags"]
+        assert row["fitted"] == (rows >= ROWS_PER_PARAMETER * parameters), row
     # At the limit (16 rows, 8 parameters) a structure is still scored; one lag more is not
     # (a linear fit on so little data can also diverge, so finite is not asserted elsewhere).
     assert np.isfinite(scores[2, 3]) and np.isinf(scores[3, 3])
@@ -250,3 +257,32 @@ def test_forward_selection_keeps_noise_out_on_most_draws():
         y = rows[0] + rng.standard_normal(300)
         admitted += bool(selected_products(rows, y, 5))
     assert admitted <= 10
+
+
+def _closed_loop_record(n=300, seed=0):
+    """An open-loop unstable plant, y[k+1] = 1.1 y[k] + u[k], logged under the feedback
+    u[k] = -1.2 y[k] + r[k]: its open-loop model, run free on the logged input, diverges."""
+    rng = np.random.default_rng(seed)
+    reference = np.repeat(rng.uniform(-1, 1, n // 10 + 1), 10)[:n]
+    y, u = np.zeros(n), np.zeros(n)
+    for k in range(n - 1):
+        u[k] = -1.2 * y[k] + reference[k]
+        y[k + 1] = 1.1 * y[k] + u[k] + 0.01 * rng.standard_normal()
+    return u, y
+
+
+def test_orders_chosen_among_few_scored_structures_are_warned_about():
+    u, y = _closed_loop_record()
+    model = GPSystemIdentifier(population_size=20, generations=1, random_state=0)
+    with pytest.warns(OrderCheckWarning, match="all 81 structures the order check could fit"):
+        model.fit(u[:, None], y)
+    assert model.orders_["fitted"].all() and np.isinf(model.orders_["free_run_rms"]).all()
+
+
+def test_a_stable_plant_gives_no_order_check_warning():
+    u, y = _second_order(noise=0.01)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", OrderCheckWarning)
+        model = GPSystemIdentifier(population_size=20, generations=1, random_state=0)
+        model.fit(u[:, None], y)
+    assert np.isfinite(model.orders_["free_run_rms"]).mean() > 0.5
