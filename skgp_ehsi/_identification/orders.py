@@ -188,27 +188,22 @@ def choose_structure(
     """
     output_grid = range(MAX_AUTO_LAG + 1) if output_lags is None else [output_lags]
     input_grid = range(MAX_AUTO_LAG + 1) if input_lags is None else [input_lags]
-    table, counts, checked = [], [], []
+    table, counts = [], []
     for key, (make_layout, records) in structures.items():
         for p in output_grid:
             for q in input_grid:
                 layout = make_layout(p, q)
                 table.append({"speed": key, "output_lags": p, "input_lags": q,
                               "free_run_rms": blocked_score(layout, records, band, engine),
-                              "fitted": _fits_on_halves(layout, records),
-                              "in_sample_rms": np.nan})
+                              "fitted": _fits_on_halves(layout, records)})
                 counts.append((layout.n_derivatives + p + q, -layout.n_derivatives, p))
-                checked.append((layout, records))
-    chosen = table[_smallest_within(np.array([row["free_run_rms"] for row in table]), counts,
-                                    band)]
-    if _few_scored(table):
-        # The halves disagree (or the plant is unstable in open loop): the in-sample free run
-        # of each check model on all the records is the fallback, where it scores enough.
-        for row, (layout, records) in zip(table, checked, strict=True):
-            row["in_sample_rms"] = in_sample_score(layout, records, band, engine)
-        in_sample = np.array([row["in_sample_rms"] for row in table])
-        if not _few_scored(table, "in_sample_rms"):
-            chosen = table[_smallest_within(in_sample, counts, band)]
+    scores = np.array([row["free_run_rms"] for row in table])
+    if np.isfinite(scores).any():
+        threshold = _threshold(scores, band)
+        candidates = [i for i, s in enumerate(scores) if s <= threshold]
+    else:
+        candidates = range(len(table))
+    chosen = table[min(candidates, key=counts.__getitem__)]
     options = [chosen["input_lags"]]
     if product_check and input_lags is None:
         make_layout, records = structures[chosen["speed"]]
@@ -238,37 +233,6 @@ def _polynomial_input_lags(make_layout, records, band, output_lags: int,
     return min(q for q, score in zip(lags, scores, strict=True) if score <= limit)
 
 
-def in_sample_score(layout: SimulationLayout, records: Sequence[Trajectory], band,
-                    engine: str = "numpy") -> float:
-    """Free-run RMS of the linear check model fitted on all ``records`` and run over them."""
-    program = _fit_linear(layout, records, engine)
-    if program is None:
-        return np.inf
-    runs = make_simulation_data(records, layout, None, band=band)
-    with np.errstate(all="ignore"):
-        sse = simulation_sse(program, runs, engine)
-    return float(np.sqrt(sse / runs.n_steps))
-
-
-def _smallest_within(scores: np.ndarray, counts: Sequence[tuple], band) -> int:
-    """The row of the smallest structure whose score is within the tolerance of the best
-    (of all of them if none is finite)."""
-    if np.isfinite(scores).any():
-        threshold = _threshold(scores, band)
-        candidates = [i for i, s in enumerate(scores) if s <= threshold]
-    else:
-        candidates = range(len(scores))
-    return min(candidates, key=counts.__getitem__)
-
-
-def _few_scored(table: Sequence[Mapping], column: str = "free_run_rms") -> bool:
-    """Fewer than half of the (at least two) structures with rows enough for their
-    parameters scored finite in ``column``?"""
-    fitted = [row for row in table if row["fitted"]]
-    scored = [row for row in fitted if np.isfinite(row[column])]
-    return len(fitted) >= 2 and 2 * len(scored) < len(fitted)
-
-
 def _fits_on_halves(layout: SimulationLayout, records: Sequence[Trajectory]) -> bool:
     """Has each half of the records the one-step rows :func:`_fit_linear` needs for the
     layout's linear model (so an infinite score means a diverged free run)?"""
@@ -284,20 +248,19 @@ def warn_if_few_scored(table: Sequence[Mapping], output: int) -> None:
     enough to be fitted got a finite score: the lags were then chosen among the few
     structures whose free run stayed in the band, and the check says little about the
     others."""
-    if not _few_scored(table):
-        return
     fitted = [row for row in table if row["fitted"]]
     scored = [row for row in fitted if np.isfinite(row["free_run_rms"])]
-    fallback = not _few_scored(table, "in_sample_rms")
-    verdict = ("The orders were chosen by the in-sample free run instead (each check model "
-               "fitted on all the estimation data and run over it: orders_'s in_sample_rms)."
-               if fallback else "See orders_.")
+    if len(fitted) < 2 or 2 * len(scored) >= len(fitted):
+        return
+    rest = (f"rest on {len(scored)} of the {len(fitted)} structures the order check could "
+            "fit: the others" if scored else
+            f"are the smallest structure: all {len(fitted)} structures the order check could "
+            "fit")
     warnings.warn(
-        f"The order check of output {output} scored {len(scored)} of the {len(fitted)} "
-        "structures it could fit: the others diverged in free run on one half of the "
-        "estimation records when fitted on the other. The halves may differ (an excitation "
-        "that grows or changes over the record), or the plant may be unstable in open loop. "
-        f"{verdict} Consider setting output_lags and input_lags.",
+        f"The automatic orders of output {output} {rest} diverged in free run on one half "
+        "of the estimation records when fitted on the other. The halves may differ (an "
+        "excitation that grows or changes over the record), or the plant may be unstable "
+        "in open loop. See orders_, and consider setting output_lags and input_lags.",
         OrderCheckWarning, stacklevel=_user_stacklevel())
 
 
