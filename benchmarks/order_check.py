@@ -68,9 +68,11 @@ def main(argv=None) -> list[dict]:
     text = (f"# The order check: structures scored and warnings\n\n"
             f"Written by `{command}` on {datetime.date.today()} ({platform.machine()}, Python "
             f"{platform.python_version()}; {package_versions()}).\n\n"
-            "`fitted`: structures whose halves hold the one-step rows their parameters need; "
-            "`scored`: those whose free run on the other half stayed in the band; `fit` warns "
-            "(`OrderCheckWarning`) where fewer than half of the fitted structures are scored.\n\n"
+            "`fitted`: structures whose check model could be fitted on both halves (the "
+            "one-step rows its parameters need, and a least-squares fit the identifier "
+            "accepts); `scored`: those whose free run on the other half stayed in the band; "
+            "`fit` warns (`OrderCheckWarning`) where fewer than half of the fitted structures "
+            "are scored.\n\n"
             + md_table(pd.DataFrame(rows)) + "\n")
     Path(args.output).write_text(text)
     print(text)

@@ -207,10 +207,11 @@ engine, random_state, verbose
     orders_ : pandas.DataFrame or None
         With ``"auto"`` lags or speed, the blocked free-run score of every structure tried
         (columns ``speed``, missing for None, ``output_lags``, ``input_lags``,
-        ``free_run_rms``, ``fitted``: whether each half had the samples its parameters
-        need, so that ``inf`` there means a diverged free run, and ``output``); otherwise
-        None. Where fewer than half of the fitted structures have a finite score, ``fit``
-        warns (:class:`~skgp_ehsi.OrderCheckWarning`).
+        ``free_run_rms``, ``fitted``: whether the check model could be fitted on both
+        halves, with the samples its parameters need, so that ``inf`` there means a
+        diverged free run, and ``output``); otherwise None. Where fewer than half of the
+        fitted structures have a finite score, ``fit`` warns
+        (:class:`~skgp_ehsi.OrderCheckWarning`).
     structures_ : pandas.DataFrame or None
         The input-lag structures evolved, one row each (columns ``output_lags``,
         ``input_lags``, ``n_regressors``, ``blocked_cv_rms``, NaN where only one was evolved,

@@ -152,19 +152,27 @@ def blocked_score(layout: SimulationLayout, records: Sequence[Trajectory], band,
 
     The model holds only sums and products, which both engines compute to the same bits, so
     ``engine`` changes the time this takes, not the score."""
+    return _scored_halves(layout, records, band, engine, polynomial)[0]
+
+
+def _scored_halves(layout: SimulationLayout, records: Sequence[Trajectory], band,
+                   engine: str, polynomial: bool = False) -> tuple[float, bool]:
+    """``(score, fitted)``: :func:`blocked_score`'s score, and whether a check model was
+    fitted on both halves (so that an infinite score with ``fitted`` is a diverged free
+    run, not too few rows or a least-squares fit :func:`weigh_terms` rejected)."""
     parts = halves(records, layout.max_lag)
     if parts is None:
-        return np.inf
+        return np.inf, False
+    programs = [_fit_linear(layout, part, engine, polynomial) for part in parts]
+    if any(program is None for program in programs):
+        return np.inf, False
     errors = []
-    for fit_part, test_part in (parts, parts[::-1]):
-        program = _fit_linear(layout, fit_part, engine, polynomial)
-        if program is None:
-            return np.inf
+    for program, test_part in zip(programs, parts[::-1], strict=True):
         runs = make_simulation_data(test_part, layout, None, band=band)
         with np.errstate(all="ignore"):
             sse = simulation_sse(program, runs, engine)
         errors.append(np.sqrt(sse / runs.n_steps))
-    return float(np.mean(errors))
+    return float(np.mean(errors)), True
 
 
 def choose_structure(
@@ -193,9 +201,9 @@ def choose_structure(
         for p in output_grid:
             for q in input_grid:
                 layout = make_layout(p, q)
+                score, fitted = _scored_halves(layout, records, band, engine)
                 table.append({"speed": key, "output_lags": p, "input_lags": q,
-                              "free_run_rms": blocked_score(layout, records, band, engine),
-                              "fitted": _fits_on_halves(layout, records)})
+                              "free_run_rms": score, "fitted": fitted})
                 counts.append((layout.n_derivatives + p + q, -layout.n_derivatives, p))
     scores = np.array([row["free_run_rms"] for row in table])
     if np.isfinite(scores).any():
@@ -233,21 +241,12 @@ def _polynomial_input_lags(make_layout, records, band, output_lags: int,
     return min(q for q, score in zip(lags, scores, strict=True) if score <= limit)
 
 
-def _fits_on_halves(layout: SimulationLayout, records: Sequence[Trajectory]) -> bool:
-    """Has each half of the records the one-step rows :func:`_fit_linear` needs for the
-    layout's linear model (so an infinite score means a diverged free run)?"""
-    parts = halves(records, layout.max_lag)
-    if parts is None:
-        return False
-    needed = ROWS_PER_PARAMETER * (layout.n_features + 1)
-    return all(one_step_data(part, layout).rows.shape[1] >= needed for part in parts)
-
-
-def warn_if_few_scored(table: Sequence[Mapping], output: int) -> None:
-    """Warn (:class:`OrderCheckWarning`) when fewer than half of the structures with rows
-    enough to be fitted got a finite score: the lags were then chosen among the few
-    structures whose free run stayed in the band, and the check says little about the
-    others."""
+def warn_if_few_scored(table: Sequence[Mapping], output: int, automatic: Sequence[str]) -> None:
+    """Warn (:class:`OrderCheckWarning`) when fewer than half of the structures whose check
+    model could be fitted on both halves got a finite score: the orders were then chosen
+    among the few structures whose free run stayed in the band, and the check says little
+    about the others. ``automatic`` names the settings the check chose (``"output_lags"``,
+    ``"input_lags"``, ``"speed"``), which the warning suggests setting."""
     fitted = [row for row in table if row["fitted"]]
     scored = [row for row in fitted if np.isfinite(row["free_run_rms"])]
     if len(fitted) < 2 or 2 * len(scored) >= len(fitted):
@@ -260,7 +259,7 @@ def warn_if_few_scored(table: Sequence[Mapping], output: int) -> None:
         f"The automatic orders of output {output} {rest} diverged in free run on one half "
         "of the estimation records when fitted on the other. The halves may differ (an "
         "excitation that grows or changes over the record), or the plant may be unstable "
-        "in open loop. See orders_, and consider setting output_lags and input_lags.",
+        f"in open loop. See orders_, and consider setting {' and '.join(automatic)}.",
         OrderCheckWarning, stacklevel=_user_stacklevel())
 
 

@@ -167,7 +167,9 @@ class SearchMixin:
             speed, p, q, table = choose_structure(structures, band, fixed_output, fixed_input,
                                                  resolved_engine(self.engine),
                                                  product_check=self.product_check)
-            warn_if_few_scored(table, o)
+            automatic = [name for name in ("output_lags", "input_lags", "speed")
+                         if getattr(self, name) == "auto"]
+            warn_if_few_scored(table, o, automatic)
             chosen.append((speed, p, q))
             tables.append(pd.DataFrame(table).assign(output=o))
         self.orders_ = pd.concat(tables, ignore_index=True)

@@ -186,11 +186,14 @@ def test_a_structure_with_too_few_rows_per_parameter_is_not_scored():
         parameters = 1 + (p + 1) + (q + 1)
         if rows < ROWS_PER_PARAMETER * parameters:
             assert np.isinf(score), (p, q, score)
-    # The table says which structures had the rows: an inf elsewhere is a diverged run.
+    # The table says which structures were fitted: none without the rows it needs, and an
+    # inf among the fitted ones is a diverged run.
     for row in table:
         rows = rows_of_a_half - max(row["output_lags"], row["input_lags"])
         parameters = 3 + row["output_lags"] + row["input_lags"]
-        assert row["fitted"] == (rows >= ROWS_PER_PARAMETER * parameters), row
+        if rows < ROWS_PER_PARAMETER * parameters:
+            assert not row["fitted"], row
+    assert all(row["fitted"] for row in table if np.isfinite(row["free_run_rms"]))
     # At the limit (16 rows, 8 parameters) a structure is still scored; one lag more is not
     # (a linear fit on so little data can also diverge, so finite is not asserted elsewhere).
     assert np.isfinite(scores[2, 3]) and np.isinf(scores[3, 3])
@@ -277,6 +280,14 @@ def test_orders_chosen_among_few_scored_structures_are_warned_about():
     with pytest.warns(OrderCheckWarning, match="all 81 structures the order check could fit"):
         model.fit(u[:, None], y)
     assert model.orders_["fitted"].all() and np.isinf(model.orders_["free_run_rms"]).all()
+
+
+def test_the_order_check_warning_suggests_only_the_settings_left_to_it():
+    u, y = _closed_loop_record()
+    model = GPSystemIdentifier(output_lags=0, population_size=20, generations=1,
+                               random_state=0)
+    with pytest.warns(OrderCheckWarning, match=r"all 9 structures .* setting input_lags\.$"):
+        model.fit(u[:, None], y)
 
 
 def test_a_stable_plant_gives_no_order_check_warning():
