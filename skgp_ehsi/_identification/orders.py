@@ -56,8 +56,8 @@ _LINEAR = FunctionSet.from_names(["add", "mul"])
 
 
 class OrderCheckWarning(UserWarning):
-    """The automatic orders rest on few structures: most of those with enough samples for
-    their parameters diverged in the blocked free-run check (see ``orders_``)."""
+    """The automatic orders rest on few structures: most of those whose check model could be
+    fitted diverged in the blocked free-run check (see ``orders_``)."""
 
 
 def selected_products(rows: np.ndarray, y: np.ndarray, max_products: int) -> list[tuple]:
