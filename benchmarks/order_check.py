@@ -1,5 +1,6 @@
-"""The order check on every measured record and the bundled arm: how many structures it could
-score, the orders it chose, and whether ``fit`` warned that they rest on few structures.
+"""The order check on every measured record, every simulated plant and the bundled arm: how
+many structures it could score, the orders it chose, and whether ``fit`` warned that they rest
+on few structures.
 
 The automatic lags of :class:`~skgp_ehsi.GPSystemIdentifier` come from a blocked free-run
 check of the model linear in the regressors (fitted on one half of the estimation data,
@@ -25,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from benchmarks import simulated
 from benchmarks.arm_terms import SPEED_TIME_CONSTANT
 from benchmarks.measured import RECORDS, load, package_versions
 from benchmarks.report import md_table
@@ -47,7 +49,7 @@ def check(name: str) -> dict:
             model.set_params(speed_time_constant=SPEED_TIME_CONSTANT)
             model.fit(load_actuator_records()["train"])
         else:
-            parts = load(name)
+            parts = simulated.record(name) if name in simulated.PLANTS else load(name)
             model.fit(parts["u_est"][:, None], parts["y_est"])
     table = model.orders_
     warned = [str(w.message) for w in caught if issubclass(w.category, OrderCheckWarning)]
@@ -59,7 +61,7 @@ def check(name: str) -> dict:
 
 def main(argv=None) -> list[dict]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--records", default=",".join((*RECORDS, ARM)))
+    parser.add_argument("--records", default=",".join((*RECORDS, *simulated.PLANTS, ARM)))
     parser.add_argument("--output", default=str(OUTPUT))
     args = parser.parse_args(argv)
     rows = [check(name) for name in args.records.split(",")]
