@@ -33,9 +33,12 @@ from .evaluate import evaluate
 from .fitness import BUILTIN_METRICS, score_output
 from .program import CONSTANT, Program
 from .simplify import merge_constants, simplify
-from .terms import PRUNE_TOLERANCE, RELATIVE_PRUNE_TOLERANCE
+from .terms import PRUNE_TOLERANCE
 
 __all__ = ["RELATIVE_PRUNE_TOLERANCE", "prune_subtrees"]
+
+#: Share of a program's own training error by which pruning may raise it.
+RELATIVE_PRUNE_TOLERANCE = 0.01
 
 _MAX_PASSES = 4
 _SSE = BUILTIN_METRICS["sse"]

@@ -26,8 +26,7 @@ from .compiled import term_ranges
 from .primitives import FunctionSet
 from .program import CONSTANT, Program
 
-__all__ = ["MAX_AMPLIFICATION", "MAX_CONSTANT", "PRUNE_TOLERANCE", "RELATIVE_PRUNE_TOLERANCE",
-           "TERM_FUNCTIONS", "fit_weights",
+__all__ = ["MAX_AMPLIFICATION", "MAX_CONSTANT", "PRUNE_TOLERANCE", "TERM_FUNCTIONS", "fit_weights",
            "linear_program", "prune_terms", "term_bases", "weigh_terms", "weighted_program"]
 
 # The primitives a weighted sum is written with; a term model needs both in its library.
@@ -44,10 +43,6 @@ MAX_CONSTANT = 1e6
 #: Default of :func:`prune_terms`: a term whose removal costs less than this share of the
 #: target's variance goes (R^2 falls by at most that much in all).
 PRUNE_TOLERANCE = 1e-5
-#: Share of a model's own training error by which pruning may raise it (with the bound above,
-#: whichever is tighter): a term worth 1e-6 of the variance is noise on most data, but not
-#: when the model's error is 1e-7 of it, as one step ahead on a fast-sampled record.
-RELATIVE_PRUNE_TOLERANCE = 0.01
 # Relative size, against the largest singular value of the scaled bases, below which a
 # direction of the basis space is treated as missing (collinear bases then split the weight
 # of their common direction, the minimum-norm solution).
@@ -280,7 +275,6 @@ def prune_terms(
     y: np.ndarray,
     sample_weight: np.ndarray,
     tolerance: float = PRUNE_TOLERANCE,
-    relative_tolerance: float = RELATIVE_PRUNE_TOLERANCE,
 ) -> Program:
     """``program`` without the terms that do not earn their place, weights refitted.
 
@@ -289,9 +283,7 @@ def prune_terms(
     nested one it comes from). Backward elimination: the term whose removal raises the
     weighted sum of squared errors least goes, as long as the total rise over the full model
     stays below ``tolerance`` times the sum of squares of ``y`` about its mean (a share of the
-    variance to explain) and below ``relative_tolerance`` times the full model's own sum of
-    squared errors (the bounds of :func:`~skgp_ehsi.gp.pruning.prune_subtrees`); the last
-    term always stays.
+    variance to explain); the last term always stays.
     """
     bases = term_bases(program, max_terms, getattr(basis_outputs, "compiled", False))
     if len(bases) < 2:
@@ -300,7 +292,7 @@ def prune_terms(
     if not np.all(np.isfinite(outputs)):
         return program
     mean_y = np.sum(sample_weight * y) / np.sum(sample_weight)
-    variance_budget = tolerance * float(np.sum(sample_weight * (y - mean_y) ** 2))
+    budget = tolerance * float(np.sum(sample_weight * (y - mean_y) ** 2))
 
     def sse(keep):
         intercept, weights = fit_weights(outputs[keep], y, sample_weight)
@@ -310,7 +302,6 @@ def prune_terms(
     keep = list(range(len(bases)))
     with np.errstate(all="ignore"):
         best, intercept, weights = sse(keep)
-        budget = min(variance_budget, relative_tolerance * best)
         while len(keep) > 1:
             trials = [(sse([k for k in keep if k != drop]), drop) for drop in keep]
             (error, trial_intercept, trial_weights), drop = min(trials, key=lambda t: t[0][0])
