@@ -122,13 +122,14 @@ def main(argv=None) -> list[dict]:
     parser.add_argument("--output", default=str(OUTPUT))
     args = parser.parse_args(argv)
     from skgp_ehsi.datasets import load_actuator_records
+    from skgp_ehsi.gp.compiled import is_available
     from skgp_ehsi.gp.parse import parse
 
     records = load_actuator_records()
     model, trajectories = _identifier_setup(records)
     layout, names = model._layout(), model.feature_names_[0]
     function_set = model.programs_[0].function_set
-    engine = "compiled" if model.engine != "numpy" and _has_numba() else "numpy"
+    engine = "compiled" if model.engine != "numpy" and is_available() else "numpy"
     start = model.max_lag_ + 1
     rows = []
     for name, terms in STRUCTURES.items():
@@ -150,14 +151,6 @@ def main(argv=None) -> list[dict]:
                   row["validation_2"], flush=True)
     _write(rows, args.output, argv)
     return rows
-
-
-def _has_numba() -> bool:
-    try:
-        import numba  # noqa: F401
-    except ImportError:
-        return False
-    return True
 
 
 def _write(rows: list[dict], output: str, argv) -> None:
