@@ -100,6 +100,10 @@ SETTINGS = {
     "product_check": {"product_check": True},
     # Candidates ranked by a 2-fold blocked cross-validation of their free run.
     "blocked_cv": {"ranking": "blocked_cv"},
+    # Four independent runs of a quarter of the population (the evaluations of the defaults'
+    # one run), their Pareto fronts merged before refinement and ranking: the paper's "several
+    # runs, the best kept".
+    "four_runs": {"n_runs": 4, "population_size": 125},
     # The default function set and the physical primitives (docs/system_identification.md).
     "physical": {"function_set": ("add", "sub", "mul", "div", "tanh", "sqrt", "abs", "sat",
                                   "deadzone")},
