@@ -167,6 +167,8 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         (generation, best error, time left; needs tqdm, ``pip install "skgp_ehsi[progress]"``).
     warm_start : bool, default=False
         Continue the previous populations up to ``generations`` instead of starting anew.
+        The continued fit needs the earlier fit's features (their number, and their names
+        where it had names): other ``X`` raises ``ValueError``.
 
     Attributes
     ----------
@@ -321,7 +323,9 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         -------
         self : GPRegressor
         """
-        X, y, sample_weight = validate_fit_input(self, X, y, sample_weight)
+        # A warm start continues populations over the earlier fit's features: X must have them.
+        continuing = self.warm_start and hasattr(self, "_run_states")
+        X, y, sample_weight = validate_fit_input(self, X, y, sample_weight, reset=not continuing)
         self._fit_data(X, y, sample_weight)
         return self
 

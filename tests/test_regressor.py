@@ -149,6 +149,27 @@ def test_warm_start_continues():
     cold = GPRegressor(population_size=40, generations=6, random_state=0).fit(X, y)
     assert cold.history_["best_error"].tolist() == model.history_["best_error"].tolist()
 
+@pytest.mark.parametrize("columns", [[0], [0, 1, 2, 2]])
+def test_a_warm_start_on_other_features_is_refused_and_keeps_the_model(columns):
+    X, y = _x0x1_tanh(100, 8)
+    model = GPRegressor(population_size=20, generations=2, random_state=0, warm_start=True)
+    expression = model.fit(X, y).expression_
+    with pytest.raises(ValueError, match=f"X has {len(columns)} features, but GPRegressor is "
+                                         "expecting 3 features"):
+        model.set_params(generations=3).fit(X[:, columns], y)
+    assert (model.n_features_in_, model.n_generations_, model.expression_) == (3, 2, expression)
+
+
+def test_a_warm_start_on_renamed_columns_is_refused():
+    X, y = _x0x1_tanh(100, 8)
+    frame = pd.DataFrame(X, columns=["a", "b", "c"])
+    model = GPRegressor(population_size=20, generations=2, random_state=0, warm_start=True)
+    model.fit(frame, y).set_params(generations=3)
+    with pytest.raises(ValueError, match="feature names should match"):
+        model.fit(frame.rename(columns={"a": "d"}), y)
+    assert model.fit(frame, y).n_generations_ == 3
+
+
 
 def test_pipeline_grid_search_and_pickle():
     X, y = _x0x1_tanh(150, 9)

@@ -89,9 +89,12 @@ def _check_unique_columns(X: Any) -> None:
 
 
 def validate_fit_input(
-    estimator: Any, X: Any, y: Any, sample_weight: Any
+    estimator: Any, X: Any, y: Any, sample_weight: Any, *, reset: bool = True
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``X, y, sample_weight`` as float64 arrays, checked as :meth:`fit` needs them.
+
+    ``reset=False`` (a warm start) checks ``X`` against the features of the earlier fit
+    instead of recording new ones, as ``validate_data`` does for ``predict``.
 
     Raises
     ------
@@ -101,7 +104,7 @@ def validate_fit_input(
     """
     _check_unique_columns(X)
     try:
-        X, y = validate_data(estimator, X, y, y_numeric=True, dtype=np.float64)
+        X, y = validate_data(estimator, X, y, y_numeric=True, dtype=np.float64, reset=reset)
     except (ValueError, TypeError) as exc:
         explained = _explained(X=X, y=y) if _is_conversion_error(exc) else None
         if explained is None:
