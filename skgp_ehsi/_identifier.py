@@ -148,7 +148,9 @@ class GPSystemIdentifier(SearchMixin, LinearModelsMixin, RegressorMixin, BaseEst
         Measured speed column(s) for ``speed="measured"``; None means ``"speed"`` for one
         output, ``"<output>_speed"`` for several.
     time_column : str or None, default="time"
-        Time column of DataFrame records, used for the sampling period when present.
+        Time column of DataFrame records, used for the sampling period when present. A
+        DataFrame ``X`` of ``fit(X, y)`` holding it raises ``ValueError`` (every column of
+        ``X`` is an input there); None lets such a column be an input.
     population_size, generations, n_runs, function_set, metric, parsimony_coefficient, \
 init_depth, max_depth, max_size, singularity_check, const_range, require_all_features, \
 seed_programs, elitism, selection, tournament_size, p_crossover, p_subtree_mutation, \
@@ -238,8 +240,8 @@ engine, random_state, verbose
     Several records are never joined: lags, derivatives and segments stay inside each. Several
     outputs get one MISO model each, with that output, its derivatives and lags and all
     inputs as regressors; outputs interact only through the shared inputs. A model whose free
-    run leaves ``1000 * max|y_train|`` stops there: ``predict`` warns and returns NaN from that
-    sample on, and ``score`` returns ``-inf``.
+    run leaves ``1000 * max|y_train|`` (1000 if ``y_train`` is all zero) stops there:
+    ``predict`` warns and returns NaN from that sample on, and ``score`` returns ``-inf``.
 
     Examples
     --------

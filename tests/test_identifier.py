@@ -7,6 +7,7 @@ import warnings
 import numpy as np
 import pandas as pd
 import pytest
+from sklearn.exceptions import DataDimensionalityWarning
 
 from skgp_ehsi import GPSystemIdentifier
 from skgp_ehsi.datasets import load_actuator_records
@@ -139,6 +140,30 @@ def test_predict_from_a_given_initial_state_and_divergence():
     assert np.isnan(far[-1])
     with pytest.warns(SimulationDivergedWarning):
         assert model.score(u[:, None], np.full(200, 1e9)) == -np.inf
+
+
+def test_the_divergence_band_follows_outputs_in_small_units():
+    u = steps(np.random.default_rng(7), 200)
+    y = 1e-3 * first_order(u)  # millimetres logged in metres: the band is 1000 max|y|, not 1000
+    model = GPSystemIdentifier(speed=None, **dict(SMALL, output_lags=2)).fit(u[:, None], y)
+    bound = 1e3 * np.abs(y).max()
+    with pytest.warns(SimulationDivergedWarning, match=f"left \\+-{bound:g}"):
+        far = model.predict(u[:, None], initial_output=[2 * bound])
+    assert np.isnan(far[-1])
+
+
+def test_fewer_rows_than_weights_are_said_and_a_single_row_is_refused():
+    u = steps(np.random.default_rng(7), 200)
+    model = GPSystemIdentifier(speed=None, **SMALL)
+    with pytest.warns(DataDimensionalityWarning, match=r"leave 2 one-step row\(s\) to fit, "
+                      r"with 0 lag\(s\); the model linear in its 2 regressors has 3 weights"):
+        model.fit(u[:3, None], first_order(u)[:3])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DataDimensionalityWarning)
+        model.fit(u[:4, None], first_order(u)[:4])  # 3 rows, 3 weights
+    with pytest.raises(ValueError, match=r"leave 1 one-step row.* once validation_fraction=0\.99 "
+                                         "is held out"):
+        model.set_params(validation_fraction=0.99).fit(u[:, None], first_order(u))
 
 
 def test_history_says_which_loss_ranked_each_generation():

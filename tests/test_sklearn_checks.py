@@ -7,6 +7,7 @@ check that starts passing is noticed.
 
 import warnings
 
+from sklearn.exceptions import DataDimensionalityWarning
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from skgp_ehsi import GPRegressor, GPSystemIdentifier
@@ -57,4 +58,7 @@ def test_sklearn_compatible(estimator, check):
     with warnings.catch_warnings():
         # The checks feed i.i.d. random rows; a free run on them may leave the bound.
         warnings.simplefilter("ignore", SimulationDivergedWarning)
+        # Their records are a few rows of many inputs: fewer rows than the linear model has
+        # weights, which the identifier says and the checks mean.
+        warnings.simplefilter("ignore", DataDimensionalityWarning)
         check(estimator)

@@ -235,7 +235,7 @@ class LinearModelsMixin:
 
     def _search(self, search) -> tuple[float, float]:
         if search is None:
-            scale = self._band[1] / BOUND_FACTOR
+            scale = max(self._band[1] / BOUND_FACTOR, 1.0)  # the documented floor of 1
             return (-2.0 * scale, 2.0 * scale)
         low, high = (float(v) for v in search)
         if not (np.isfinite(low) and np.isfinite(high) and low < high):

@@ -191,10 +191,20 @@ def read_records(
             "speed='measured' reads a speed column, so pass DataFrame records (fit(records)); "
             "with arrays use speed='derived'."
         )
+    if isinstance(X, list | tuple) and len(X) == 0:
+        raise ValueError("X is an empty list: no record was given.")
+    _refuse_the_clock_as_input(estimator, X)
     if is_record_list(X):
         if y is None and need_outputs:
             raise ValueError(
                 "several records as arrays need their outputs: fit([X1, X2], [y1, y2])."
+            )
+        if y is not None and not isinstance(y, list | tuple) and (
+                np.ndim(y) < 2 or len(y) != len(X)):
+            raise ValueError(
+                f"X is a list of {len(X)} record(s), so y must be a list of as many output "
+                f"arrays, one per record (fit([X1, X2], [y1, y2])); got a "
+                f"{type(y).__name__} of shape {np.shape(y)}."
             )
         ys = list(y) if y is not None else [None] * len(X)
         if len(ys) != len(X):
@@ -224,6 +234,23 @@ def read_records(
         estimator, X, y, reset=reset, multi_output=True, y_numeric=True, dtype=np.float64
     )
     return Records([X], [y.reshape(y.shape[0], -1)], None, None, y.ndim == 1)
+
+
+def _refuse_the_clock_as_input(estimator, X) -> None:
+    """A ``time_column`` among the inputs of ``fit(X, y)`` would become a regressor: a model
+    of the clock, which changes when the record starts at another time."""
+    time = estimator.time_column
+    frames = X if is_record_list(X) else [X]
+    if time is None or not any(isinstance(f, pd.DataFrame) and time in f.columns
+                               for f in frames):
+        return
+    raise ValueError(
+        f"X has the column {time!r}, the time_column: in fit(X, y) every column of X is an "
+        "input, and a model of the clock depends on when a record starts. Pass the whole "
+        "record instead (fit(records): a DataFrame with the time, input and output columns), "
+        f"or drop the column {time!r} from X and give sampling_period, or set "
+        "time_column=None to keep it as an input."
+    )
 
 
 def derivative_states(

@@ -10,11 +10,13 @@ histories, regressor names and candidate tables, and the run's ``best_error_``,
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import replace
 from functools import partial
 
 import numpy as np
 import pandas as pd
+from sklearn.exceptions import DataDimensionalityWarning
 from sklearn.utils import check_random_state
 
 from .._common.params import build_config, parse_seed_programs, resolved_engine
@@ -57,7 +59,7 @@ class SearchMixin:
         per_speed = {speed: self._trajectories(records, speed) for speed in self._speeds()}
         self.speed_, self.output_lags_, input_options = self._orders(per_speed)
         per_output = per_speed[self.speed_]
-        scale = max(float(np.max(np.abs(np.concatenate(records.outputs)))), 1.0)
+        scale = float(np.max(np.abs(np.concatenate(records.outputs)))) or 1.0
         # predict() stops a trajectory where the dynamics module's free run does.
         self._band = (-BOUND_FACTOR * scale, BOUND_FACTOR * scale)
         # One draw for every structure: each is evolved from the same seeds.
@@ -108,6 +110,7 @@ class SearchMixin:
             if self.validation_fraction is not None:
                 trajectories, held_out = split_tails(trajectories, self.validation_fraction,
                                                      self.max_lag_)
+            self._refuse_too_few_rows(trajectories, layout.n_features)
             prior = parse_seed_programs(self.seed_programs, names, config.function_set,
                                         config.max_depth, config.max_size)
             states = self._evolve(config, layout, trajectories, prior, baseline, int(seeds[o]))
@@ -123,6 +126,28 @@ class SearchMixin:
             self.programs_, estimation, layout, divergence_margin=self.divergence_margin,
             max_terms=config.max_terms, refine=self.refine_by_free_run, engine=config.engine,
         ), learned
+
+    def _refuse_too_few_rows(self, trajectories, n_features: int) -> None:
+        """Evolution fits least-squares weights on the one-step rows: with fewer than two
+        there is nothing to fit, and with fewer rows than the model linear in the
+        regressors has weights not even that model is determined (said, not refused:
+        scikit-learn's own checks fit such records)."""
+        rows = sum(t.n_samples - self.max_lag_ - 1 for t in trajectories)
+        needed = n_features + 1
+        if rows >= needed:
+            return
+        held_out = ("" if self.validation_fraction is None else
+                    f" once validation_fraction={self.validation_fraction:g} is held out")
+        message = (
+            f"The records leave {rows} one-step row(s) to fit{held_out}, with "
+            f"{self.max_lag_} lag(s); the model linear in its {n_features} regressors has "
+            f"{needed} weights, one per regressor and an intercept. Give longer records, "
+            "fewer lags or inputs, or a smaller validation_fraction."
+        )
+        if rows < 2:
+            raise ValueError(message)
+        warnings.warn(message + " The data do not determine the model.",
+                      DataDimensionalityWarning, stacklevel=6)
 
     def _speeds(self) -> list:
         """The speed options tried: both for ``"auto"`` (only the derived speed carries an

@@ -125,6 +125,27 @@ def test_several_array_records_need_their_outputs():
         read([np.zeros((5, 1)), np.zeros((4, 1))], [np.zeros(5)])
 
 
+def test_a_record_list_with_one_output_array_says_y_must_be_a_list():
+    with pytest.raises(ValueError, match=r"X is a list of 1 record\(s\), so y must be a list "
+                                         r".*got a ndarray of shape \(6,\)"):
+        read([np.zeros((6, 1))], np.zeros(6))
+
+
+def test_an_empty_record_list_is_named():
+    with pytest.raises(ValueError, match="X is an empty list: no record was given"):
+        read([], [])
+
+
+@pytest.mark.parametrize("several", [False, True])
+def test_the_time_column_among_the_inputs_of_fit_x_y_is_refused(several):
+    X = record()[["time", "command"]]
+    X, y = ([X, X], [np.zeros(6), np.zeros(6)]) if several else (X, np.zeros(6))
+    with pytest.raises(ValueError, match="X has the column 'time', the time_column: in "
+                                         r"fit\(X, y\) every column of X is an input"):
+        read(X, y)
+    assert read(X, y, time_column=None).inputs[0].shape == (6, 2)
+
+
 def test_one_array_record_without_y_gets_scikit_learns_wording():
     with pytest.raises(ValueError, match="GPSystemIdentifier requires y to be passed"):
         read(np.zeros((5, 1)))

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from sklearn.exceptions import DataDimensionalityWarning
 
 from skgp_ehsi import GPSystemIdentifier
 from skgp_ehsi._identification.selection import (
@@ -264,7 +265,8 @@ def test_the_identifier_refuses_records_too_short_to_halve_before_it_evolves(rec
     with pytest.raises(ValueError, match=r"needs every record to hold at least 8 samples"):
         model.fit(u, y)
     assert not hasattr(model, "history_")  # refused before evolution, not after it
-    model.set_params(ranking="in_sample").fit(u, y)  # the same records fit in sample
+    with pytest.warns(DataDimensionalityWarning, match="4 one-step row"):  # 5 weights
+        model.set_params(ranking="in_sample").fit(u, y)  # the same records fit in sample
 
 
 def test_blocked_cv_errors_run_record_after_record_in_time_order(first_order_plant):
