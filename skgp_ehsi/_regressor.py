@@ -32,7 +32,7 @@ from .gp.parallel import FitData, basis_evaluator
 from .gp.primitives import DEFAULT_FUNCTION_SET
 from .gp.pruning import prune_subtrees
 from .gp.runs import best_run, run_independent
-from .gp.simplify import simplify
+from .gp.simplify import affine_parts, simplify
 from .gp.terms import prune_terms
 
 __all__ = ["FitInterruptedWarning", "GPRegressor", "NonFinitePredictionWarning"]
@@ -80,7 +80,9 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         The paper's (3, 10) is in :data:`PAPER_SETTINGS`; with many inputs it starts from
         trees of hundreds of nodes, so the default is shallower.
     max_depth : int, default=20
-        Deepest tree allowed; deeper offspring are refused and the operator retries.
+        Deepest tree allowed; deeper offspring are refused and the operator retries. It must
+        be at least ``init_depth``'s upper bound (6 by default): a grid over ``max_depth``
+        below that needs ``init_depth`` lowered with it.
     max_size : int or None, default=50
         Largest tree allowed, in nodes (before linear scaling adds its two constants);
         larger offspring are refused and the operator retries, as for ``max_depth``. None: no
@@ -382,6 +384,10 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         intercept, slope = supported_scaling(
             evaluate(program, data.rows), data.y, data.sample_weight, intercept, slope
         )
+        if slope != 0.0 and (intercept != 0.0 or slope != 1.0):
+            # One offset and one factor in the report, not the scaling's and the program's.
+            offset, gain, core = affine_parts(program)
+            program, intercept, slope = core, intercept + slope * offset, slope * gain
         self.program_ = scaled_program(program, intercept, slope)
         # Kept for the JSON export, which records the scaling apart from the program.
         self._linear_scaling = (program, float(intercept), float(slope))

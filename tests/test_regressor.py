@@ -171,6 +171,18 @@ def test_a_warm_start_on_renamed_columns_is_refused():
 
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_report_holds_one_offset_not_the_scalings_and_the_programs(seed):
+    # Seeds 0 and 2 evolve x0/x1 with an offset of their own, beside the scaling's intercept
+    # (-0.24 + (x0 / x1 + 0.34) before the offsets were joined); numpy 2.3.5.
+    rng = np.random.default_rng(0)
+    X = pd.DataFrame({"pos_rad": rng.uniform(-2, 2, 300), "u": rng.uniform(0.5, 2, 300)})
+    model = GPRegressor(population_size=100, generations=10, random_state=seed)
+    model.fit(X, X.pos_rad / X.u + 0.1)
+    assert model.expression_ == "0.1 + pos_rad / u"
+    np.testing.assert_allclose(model.predict(X), X.pos_rad / X.u + 0.1, rtol=1e-12)
+
+
 def test_pipeline_grid_search_and_pickle():
     X, y = _x0x1_tanh(150, 9)
     pipe = make_pipeline(StandardScaler(), GPRegressor(population_size=30, generations=3,

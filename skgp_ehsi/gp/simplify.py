@@ -29,7 +29,7 @@ import numpy as np
 from .primitives import BUILTIN_PRIMITIVES, PROTECTION_THRESHOLD
 from .program import CONSTANT, Program
 
-__all__ = ["merge_constants", "simplify"]
+__all__ = ["affine_parts", "merge_constants", "simplify"]
 
 # A node: (code, constant, children); leaves have no children.
 _Node = tuple[int, float, tuple]
@@ -103,6 +103,55 @@ def merge_constants(program: Program) -> Program:
             break
         merged = simplify(_program(rewritten, function_set))
     return folded if merged.size > folded.size else merged
+
+
+def affine_parts(program: Program) -> tuple[float, float, Program]:
+    """``(offset, gain, core)`` with ``program = offset + gain * core``: the constant offsets
+    and factors around the root (``c + a``, ``a - c``, ``c - a``, ``c * a``) taken out.
+
+    A reported ``intercept + slope * program`` absorbs them, so that it shows one constant
+    where it would show two (``-0.24 + (x0 / x1 + 0.34)`` is ``0.1 + x0 / x1``); outputs change
+    by rounding. A program without such a root is returned as ``(0.0, 1.0, program)``.
+
+    Parameters
+    ----------
+    program : Program
+
+    Returns
+    -------
+    tuple of (float, float, Program)
+
+    Examples
+    --------
+    >>> from skgp_ehsi.gp.parse import parse
+    >>> offset, gain, core = affine_parts(parse("2.0 * (0.5 - x0 / x1)"))
+    >>> offset, gain, str(core)
+    (1.0, -2.0, 'x0 / x1')
+    """
+    function_set = program.function_set
+    offset, gain = 0.0, 1.0  # program = offset + gain * node
+    root = node = _read(program, 0)[0]
+    while node[2]:
+        name = _builtin_name(node[0], function_set)
+        left, right = node[2] if len(node[2]) == 2 else (None, None)
+        if name in ("add", "mul", "sub") and _is_constant(right) and not _is_constant(left):
+            constant, node = right[1], left
+            if name == "mul":
+                gain *= constant
+            else:
+                offset += gain * (constant if name == "add" else -constant)
+        elif name in ("add", "mul", "sub") and _is_constant(left) and not _is_constant(right):
+            constant, node = left[1], right
+            if name == "mul":
+                gain *= constant
+            else:
+                offset += gain * constant
+                gain = -gain if name == "sub" else gain
+        else:
+            break
+    if node is root or not (np.isfinite(offset) and np.isfinite(gain)) or gain == 0.0:
+        return 0.0, 1.0, program
+    return offset, gain, _program(node, function_set)
 
 
 def _program(node: _Node, function_set) -> Program:

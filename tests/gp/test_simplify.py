@@ -7,7 +7,7 @@ from skgp_ehsi.gp.evaluate import evaluate, feature_rows
 from skgp_ehsi.gp.init import TerminalSpec, random_tree
 from skgp_ehsi.gp.parse import parse
 from skgp_ehsi.gp.primitives import BUILTIN_PRIMITIVES, FunctionSet, make_function
-from skgp_ehsi.gp.simplify import merge_constants, simplify
+from skgp_ehsi.gp.simplify import affine_parts, merge_constants, simplify
 
 ALL = FunctionSet(tuple(BUILTIN_PRIMITIVES.values()))
 # Few inputs and constants drawn from a handful of values, so that constant subtrees, repeated
@@ -167,3 +167,43 @@ def test_custom_primitives_named_like_built_ins_are_not_rewritten_as_them():
                               *FunctionSet.from_names(["mul"]).primitives))
     untouched = parse("add(add(x0, 1.0), 2.0)", function_set=custom_add)
     assert merge_constants(untouched) is untouched
+
+
+@settings(max_examples=300, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_affine_parts_put_the_program_back_together_up_to_rounding(seed):
+    rng = np.random.default_rng(seed)
+    program = _with_special_constants(rng, random_tree(rng, int(rng.integers(1, 7)), "grow",
+                                                        ALL, TERMINALS))
+    offset, gain, core = affine_parts(program)
+    rows = feature_rows(rng.uniform(-3, 3, (200, 2)))
+    with np.errstate(all="ignore"):
+        before, after = evaluate(program, rows), offset + gain * evaluate(core, rows)
+    finite = np.isfinite(before) & np.isfinite(after)
+    # Rounding of the constants taken out, as large as they are (1e15 - x + ... cancels).
+    scale = 1.0 + abs(offset) + abs(gain) * (1.0 + np.abs(after[finite] - offset).max(initial=0))
+    np.testing.assert_allclose(after[finite], before[finite], rtol=1e-9, atol=1e-12 * scale)
+    assert np.isfinite(before).sum() == finite.sum()
+    assert core.size <= program.size
+
+
+@pytest.mark.parametrize(("text", "parts"), [
+    ("2.0 * (0.5 - x0 / x1)", (1.0, -2.0, "x0 / x1")),
+    ("(x0 - 2.0) * 0.5 + 1.0", (0.0, 0.5, "x0")),
+    ("-0.25 - x1", (-0.25, -1.0, "x1")),
+    ("x0 * x1", (0.0, 1.0, "x0 * x1")),
+    ("tanh(x0 + 1.0)", (0.0, 1.0, "tanh(x0 + 1.0)")),
+])
+def test_affine_parts_take_the_root_offsets_and_factors_out(text, parts):
+    offset, gain, core = affine_parts(parse(text))
+    assert (offset, gain, str(core)) == parts
+
+
+def test_affine_parts_leave_custom_primitives_named_like_built_ins_alone():
+    def absolute_difference(a, b):
+        return np.abs(a - b)
+
+    functions = FunctionSet((make_function(absolute_difference, "sub", 2),
+                             *FunctionSet.from_names(["add", "mul"]).primitives))
+    program = parse("sub(x0, 1.0)", function_set=functions)
+    assert affine_parts(program) == (0.0, 1.0, program)
