@@ -1,7 +1,7 @@
 """Quick start: recover ``y = x0*x1 + tanh(x2)`` from 400 noise-free samples with GPRegressor.
 
 Four independent runs (``n_runs=4``) keep the best: over random_state 0-9, one run found the
-law exactly for 6 seeds of 10 and the best of four for 10 of 10 (benchmarks/results/headline.md,
+law exactly for 7 seeds of 10 and the best of four for 10 of 10 (benchmarks/results/headline.md,
 written by ``python -m benchmarks.headline``). Without ``n_runs`` the other seeds end on a close
 approximation such as ``x0*x1 + 0.62*x2`` (held-out R^2 0.992).
 """
