@@ -166,6 +166,16 @@ def test_fewer_rows_than_weights_are_said_and_a_single_row_is_refused():
         model.set_params(validation_fraction=0.99).fit(u[:, None], first_order(u))
 
 
+def test_the_identifier_reports_an_exact_linear_law_without_a_rounding_intercept():
+    u = np.random.default_rng(0).uniform(-1, 1, 200)
+    y = np.zeros(200)
+    for k in range(199):
+        y[k + 1] = 0.9 * y[k] + 0.2 * u[k]
+    model = GPSystemIdentifier(speed=None, output_lags=0, input_lags=0, population_size=20,
+                               generations=2, random_state=0).fit(u[:, None], y)
+    assert sorted(model.expression_.split(" + ")) == ["-0.1 * y", "0.2 * u0"]
+
+
 def test_history_says_which_loss_ranked_each_generation():
     rng = np.random.default_rng(8)
     u = steps(rng, 200)

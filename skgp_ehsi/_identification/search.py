@@ -35,7 +35,7 @@ from ..gp.runs import best_run, run_independent
 from ..gp.schedule import run_with_switch
 from ..gp.simplify import simplify
 from ..gp.simulation import SimulationLayout, make_simulation_data, one_step_data, output_band
-from ..gp.terms import linear_program
+from ..gp.terms import linear_program, without_rounding_intercept
 from .orders import choose_structure, warn_if_few_scored
 from .records import trajectory
 from .selection import (
@@ -257,6 +257,8 @@ class SearchMixin:
                 seed_terms=prior,
             )
             program, candidates = choice.program, pd.DataFrame(choice.rows)
+            program = without_rounding_intercept(program, one_step_data(trajectories,
+                                                                        layout).rows)
         else:
             program, _, intercept, slope = front[select_from_front(front, self.model_selection)]
             program, candidates = scaled_program(simplify(program), intercept, slope), None

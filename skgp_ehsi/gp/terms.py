@@ -23,11 +23,13 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from .compiled import term_ranges
+from .evaluate import evaluate
 from .primitives import FunctionSet
 from .program import CONSTANT, Program
 
-__all__ = ["MAX_AMPLIFICATION", "MAX_CONSTANT", "PRUNE_TOLERANCE", "TERM_FUNCTIONS", "fit_weights",
-           "linear_program", "prune_terms", "term_bases", "weigh_terms", "weighted_program"]
+__all__ = ["MAX_AMPLIFICATION", "MAX_CONSTANT", "PRUNE_TOLERANCE", "ROUNDING_INTERCEPT",
+           "TERM_FUNCTIONS", "fit_weights", "linear_program", "prune_terms", "term_bases",
+           "weigh_terms", "weighted_program", "without_rounding_intercept"]
 
 # The primitives a weighted sum is written with; a term model needs both in its library.
 TERM_FUNCTIONS = ("add", "mul")
@@ -43,6 +45,10 @@ MAX_CONSTANT = 1e6
 #: Default of :func:`prune_terms`: a term whose removal costs less than this share of the
 #: target's variance goes (R^2 falls by at most that much in all).
 PRUNE_TOLERANCE = 1e-5
+#: An intercept below this share of the rest of the model's root mean square is the rounding
+#: of ``mean(y) - w @ mean(bases)`` where the fitted law has none (``3.7e-19 + (-0.1 * y +
+#: 0.2 * u0)``): :func:`without_rounding_intercept` leaves it out of a reported model.
+ROUNDING_INTERCEPT = 1e-12
 # Relative size, against the largest singular value of the scaled bases, below which a
 # direction of the basis space is treated as missing (collinear bases then split the weight
 # of their common direction, the minimum-norm solution).
@@ -209,6 +215,34 @@ def weighted_program(
         constants += source_constants[start:end]
     return Program(np.array(codes, dtype=np.int32), np.array(constants, dtype=np.float64),
                    function_set, validate=False)
+
+
+def without_rounding_intercept(program: Program, rows: np.ndarray) -> Program:
+    """``program`` without the intercept :func:`weighted_program` put first, where that
+    intercept is rounding: below ``ROUNDING_INTERCEPT`` of the rest's root mean square on
+    ``rows`` (the features, one row each). Otherwise, and for a program without such an
+    intercept, ``program`` itself.
+
+    Examples
+    --------
+    >>> from skgp_ehsi.gp.parse import parse
+    >>> rows = np.array([[1.0, 2.0, 3.0], [0.5, -1.0, 2.0]])
+    >>> str(without_rounding_intercept(parse("3.7e-19 + (-0.1 * x0 + 0.2 * x1)"), rows))
+    '-0.1 * x0 + 0.2 * x1'
+    >>> str(without_rounding_intercept(parse("1e-4 + (-0.1 * x0 + 0.2 * x1)"), rows))
+    '0.0001 + (-0.1 * x0 + 0.2 * x1)'
+    """
+    add = _sum_codes(program.function_set)[0]
+    codes = program.codes
+    if add < 0 or program.size < 3 or codes[0] != add or codes[1] != CONSTANT:
+        return program
+    rest = Program(codes[2:], program.constants[2:], program.function_set, validate=False)
+    with np.errstate(all="ignore"):
+        outputs = evaluate(rest, rows)
+    scale = float(np.sqrt(np.mean(outputs * outputs)))
+    if not (np.isfinite(scale) and abs(program.constants[1]) <= ROUNDING_INTERCEPT * scale):
+        return program
+    return rest
 
 
 def data_scale(basis_outputs: Callable, y: np.ndarray) -> float:

@@ -9,7 +9,13 @@ from skgp_ehsi.gp.fitness import BUILTIN_METRICS
 from skgp_ehsi.gp.parallel import FitData, ScoreSettings, basis_evaluator, score_batch
 from skgp_ehsi.gp.parse import parse
 from skgp_ehsi.gp.primitives import FunctionSet
-from skgp_ehsi.gp.terms import fit_weights, prune_terms, term_bases, weigh_terms
+from skgp_ehsi.gp.terms import (
+    fit_weights,
+    prune_terms,
+    term_bases,
+    weigh_terms,
+    without_rounding_intercept,
+)
 
 FS = FunctionSet.from_names(["add", "sub", "mul", "div", "tanh"])
 NAMES = ["x0", "x1", "x2"]
@@ -160,3 +166,15 @@ def test_a_constant_far_beyond_the_data_scale_makes_the_program_invalid():
     outputs = basis_evaluator(rows, "numpy")
     assert weigh_terms(_program("tanh(1e26 * x0) + x1"), 3, outputs, y, np.ones_like(y)) is None
     assert weigh_terms(_program("tanh(1e5 * x0) + x1"), 3, outputs, y, np.ones_like(y))
+
+
+def test_an_intercept_at_rounding_level_leaves_the_reported_model():
+    rows = np.random.default_rng(0).uniform(-2, 2, (2, 50))
+    exact = parse("3.7e-19 + (-0.1 * x0 + 0.2 * x1)")
+    assert str(without_rounding_intercept(exact, rows)) == "-0.1 * x0 + 0.2 * x1"
+    drift = parse("1e-9 + (-0.1 * x0 + 0.2 * x1)")  # small, but no rounding of 0.1 and 0.2
+    assert without_rounding_intercept(drift, rows) is drift
+    for untouched in ("-0.1 * x0 + 3.7e-19", "3.7e-19 * x0", "3.7e-19"):
+        program = parse(untouched)
+        assert without_rounding_intercept(program, rows) is program
+
