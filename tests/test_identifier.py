@@ -176,6 +176,27 @@ def test_the_identifier_reports_an_exact_linear_law_without_a_rounding_intercept
     assert sorted(model.expression_.split(" + ")) == ["-0.1 * y", "0.2 * u0"]
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_model_of_the_next_output_keeps_the_input_it_needs(seed):
+    # A fast-sampled mass-spring-damper with a saturated force: its output's spread dwarfs
+    # the increments, so pruning by a share of it once left only y[k+1] = 2 y - y_lag1
+    # (free-run R^2 0.009 on these seeds before the budget became the increment's).
+    rng = np.random.default_rng(1)
+    n, dt = 1500, 0.01
+    u = np.repeat(rng.uniform(-1, 1, n // 50), 50)
+    y, position, speed = np.zeros(n), 0.0, 0.0
+    for k in range(n - 1):
+        for _ in range(10):
+            speed += (-40 * position - 6 * speed + 40 * np.clip(u[k], -0.6, 0.6)) * dt / 10
+            position += speed * dt / 10
+        y[k + 1] = position
+    model = GPSystemIdentifier(target="output", output_lags=1, input_lags=1, population_size=60,
+                               generations=6, function_set=("add", "sub", "mul", "tanh"),
+                               random_state=seed, sampling_period=dt).fit(u[:, None], y)
+    assert "u0" in model.expression_
+    assert model.score(u[:, None], y) > 0.99
+
+
 def test_history_says_which_loss_ranked_each_generation():
     rng = np.random.default_rng(8)
     u = steps(rng, 200)

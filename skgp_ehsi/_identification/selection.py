@@ -147,6 +147,10 @@ def choose_model(
     fit_runs = make_simulation_data(fitted, layout, None, band=band)
     test_runs = make_simulation_data(held_out, layout, None, band=band) if held_out else None
     one_step = one_step_data(fitted, layout)
+    # Pruning budgets are shares of what the model explains: for the next output, the
+    # increment over the current one (row 0), not the output's spread.
+    reference = (one_step.y - one_step.rows[0]
+                 if not (layout.increment or layout.continuous) else None)
     bases = basis_evaluator(one_step.rows, engine)
     rest = _resting_point(fitted)
     stable_plant = baseline is not None and _least_squares_is_stable(baseline, layout, bases,
@@ -188,7 +192,7 @@ def choose_model(
         return program
 
     for index, raw, loss, intercept, slope in candidates:
-        program = _whole_model(raw, intercept, slope, max_terms, bases, one_step)
+        program = _whole_model(raw, intercept, slope, max_terms, bases, one_step, reference)
         refined = rank(program, index, loss, seed_terms_added=False)
         if max_terms > 1 and refine:
             seeded = _with_seed_terms(refined, seed_terms, bases, one_step)
@@ -217,14 +221,15 @@ def choose_model(
 
 
 def _whole_model(raw: Program, intercept: float, slope: float, max_terms: int, bases,
-                 one_step) -> Program:
+                 one_step, reference: np.ndarray | None = None) -> Program:
     """A front program as a whole model, before its refinement: scaled and simplified; for
     term models one flat weighted sum pruned on the one-step error."""
     if max_terms <= 1:
         return scaled_program(simplify(raw), intercept, slope)
     # Every sum split and re-weighted: one flat weighted sum of the evolved terms, however
     # deep crossover nested them (the refinement replaces the scaling the fitness found).
-    program = prune_terms(simplify(raw), None, bases, one_step.y, one_step.sample_weight)
+    program = prune_terms(simplify(raw), None, bases, one_step.y, one_step.sample_weight,
+                          reference=reference)
     pruned = prune_subtrees(program, one_step.rows, one_step.y, one_step.sample_weight,
                             linear_scaling=True)
     if pruned is program:
@@ -233,7 +238,7 @@ def _whole_model(raw: Program, intercept: float, slope: float, max_terms: int, b
     scaling = linear_scaling(evaluate(pruned, one_step.rows), one_step.y,
                              one_step.sample_weight)
     return prune_terms(scaled_program(pruned, *scaling), None, bases, one_step.y,
-                       one_step.sample_weight)
+                       one_step.sample_weight, reference=reference)
 
 
 def _with_seed_terms(program: Program, seed_terms: Sequence[Program], bases,

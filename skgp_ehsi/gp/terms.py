@@ -309,6 +309,7 @@ def prune_terms(
     y: np.ndarray,
     sample_weight: np.ndarray,
     tolerance: float = PRUNE_TOLERANCE,
+    reference: np.ndarray | None = None,
 ) -> Program:
     """``program`` without the terms that do not earn their place, weights refitted.
 
@@ -316,8 +317,10 @@ def prune_terms(
     the result is one flat weighted sum, whose least-squares fit is at least as close as the
     nested one it comes from). Backward elimination: the term whose removal raises the
     weighted sum of squared errors least goes, as long as the total rise over the full model
-    stays below ``tolerance`` times the sum of squares of ``y`` about its mean (a share of the
-    variance to explain); the last term always stays.
+    stays below ``tolerance`` times the sum of squares of ``reference`` (default ``y``) about
+    its mean (a share of the variance to explain); the last term always stays. A model of the
+    next output explains its increment: that, not the output's own spread, is its
+    ``reference``.
     """
     bases = term_bases(program, max_terms, getattr(basis_outputs, "compiled", False))
     if len(bases) < 2:
@@ -325,8 +328,9 @@ def prune_terms(
     outputs = basis_outputs(_basis_programs(program, bases))
     if not np.all(np.isfinite(outputs)):
         return program
-    mean_y = np.sum(sample_weight * y) / np.sum(sample_weight)
-    budget = tolerance * float(np.sum(sample_weight * (y - mean_y) ** 2))
+    spread = y if reference is None else reference
+    mean = np.sum(sample_weight * spread) / np.sum(sample_weight)
+    budget = tolerance * float(np.sum(sample_weight * (spread - mean) ** 2))
 
     def sse(keep):
         intercept, weights = fit_weights(outputs[keep], y, sample_weight)

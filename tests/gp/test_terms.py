@@ -178,3 +178,15 @@ def test_an_intercept_at_rounding_level_leaves_the_reported_model():
         program = parse(untouched)
         assert without_rounding_intercept(program, rows) is program
 
+
+
+def test_the_pruning_budget_is_a_share_of_the_reference_spread():
+    rng = np.random.default_rng(0)
+    rows = rng.uniform(-1, 1, (2, 200))
+    y = 100 * rows[0] + 1e-3 * rows[1]  # the x1 term is 1e-10 of y's spread
+    program = _program("x0 + x1")
+    pruned = prune_terms(program, None, basis_evaluator(rows, "numpy"), y, np.ones(200))
+    assert "x1" not in pruned.to_infix(NAMES)
+    kept = prune_terms(program, None, basis_evaluator(rows, "numpy"), y, np.ones(200),
+                       reference=1e-3 * rows[1])  # a spread the x1 term explains all of
+    assert "x1" in kept.to_infix(NAMES)
