@@ -155,8 +155,8 @@ def plot_step_response(model: Any, u: Any, step: Any, *, n_samples: int = 200,
     command = np.tile(before, (n_samples, 1))
     command[10:] += change
     initial = np.full((model.max_lag_ + 1, model.n_outputs_), linear.output)
-    simulated = np.asarray(model.predict(command, initial_output=initial)).reshape(
-        n_samples, -1)[:, output]
+    simulated = np.asarray(model.predict(_as_fitted(model, command, linear.dt),
+                                         initial_output=initial)).reshape(n_samples, -1)[:, output]
     _, response, _ = signal.dlsim(linear.to_dlti(), command - before)
     time = np.arange(n_samples) * linear.dt
     ax.plot(time, simulated, label="identified model (free run)")
@@ -168,6 +168,21 @@ def plot_step_response(model: Any, u: Any, step: Any, *, n_samples: int = 200,
     ax.legend(fontsize="small")
     ax.grid(True, alpha=0.3)
     return ax
+
+
+def _as_fitted(model: Any, command: np.ndarray, dt: float) -> Any:
+    """``command`` (n_samples, n_inputs) as ``model.predict`` reads it: a DataFrame record
+    with its input (and time) columns for a model fitted on DataFrame records."""
+    if not getattr(model, "_record_mode", False):
+        return command
+    import pandas as pd
+
+    from .._identification.records import record_columns
+
+    frame = pd.DataFrame(command, columns=record_columns(model)[0])
+    if model.time_column is not None:
+        frame.insert(0, model.time_column, np.arange(len(command)) * dt)
+    return frame
 
 
 def plot_measured_steps(model: Any, X: Any, y: Any = None, *, input: int = 0, output: int = 0,

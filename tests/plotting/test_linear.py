@@ -2,6 +2,7 @@
 after each test by tests/plotting/conftest.py)."""
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from skgp_ehsi import GPSystemIdentifier
@@ -67,6 +68,23 @@ def test_a_small_step_of_the_model_follows_its_linearisation(model):
     assert change == pytest.approx(0.01 * (1 - np.tanh(0.3) ** 2), rel=0.05)
     np.testing.assert_allclose(free_run, linear, atol=0.02 * abs(change))
     assert ax.get_xlabel() == "time [s]"
+
+
+def test_the_step_response_of_a_model_fitted_on_dataframe_records():
+    rng = np.random.default_rng(0)
+    u = np.repeat(rng.uniform(-1, 1, 20), 15)
+    y = np.zeros(u.size)
+    for k in range(u.size - 1):
+        y[k + 1] = 0.9 * y[k] + 0.2 * u[k]  # equilibria 2 u
+    record = pd.DataFrame({"time": np.arange(u.size) * 0.05, "volts": u, "angle": y})
+    model = GPSystemIdentifier(speed=None, output_lags=0, input_lags=0, inputs=["volts"],
+                               outputs="angle", population_size=20, generations=2,
+                               random_state=0).fit(record)
+    ax = plot_step_response(model, 0.1, 0.2, n_samples=100)
+    free_run, linear = (line.get_ydata() for line in ax.get_lines())
+    assert free_run[0] == pytest.approx(0.2) and free_run[-1] == pytest.approx(0.6, abs=1e-3)
+    np.testing.assert_allclose(free_run, linear, atol=1e-9)
+    assert ax.get_lines()[0].get_xdata()[-1] == pytest.approx(99 * 0.05)
 
 
 def test_measured_steps_draw_the_largest_steps_against_the_records(model):
