@@ -86,7 +86,7 @@ def results_document(result: ExperimentResult, run_info: dict[str, Any]) -> dict
     records = {
         name: {
             "n_samples": len(frame),
-            "sampling_period": float(frame["time"].iloc[1] - frame["time"].iloc[0]),
+            "sampling_period": _mean_step(frame["time"].to_numpy()),
             "role": "train" if name == result.train_record else "validation",
         }
         for name, frame in result.records.items()
@@ -198,3 +198,8 @@ def write_results(
 
     written.append(write_report(result, directory, run_info, drawn))
     return written
+
+
+def _mean_step(time: np.ndarray) -> float:
+    """The sampling period as the estimators infer it: the mean step, not the first one."""
+    return float((time[-1] - time[0]) / (len(time) - 1))

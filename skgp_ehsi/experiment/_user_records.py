@@ -150,7 +150,8 @@ def read_user_records(paths: dict[str, Path], columns: ColumnMap) -> dict[str, p
     for name, path in paths.items():
         record = _standard_record(frames[name], columns, str(path))
         records[name] = record
-        periods[name] = float(record["time"].iloc[1] - record["time"].iloc[0])
+        # The mean step, as the estimators read it: one rounded stamp does not decide.
+        periods[name] = infer_sampling_period(record["time"].to_numpy(), name=str(path))
     first = next(iter(periods.values()))
     for name, period in periods.items():
         if not np.isclose(period, first, rtol=1e-2):

@@ -75,6 +75,17 @@ def test_uneven_sampling_is_refused(tmp_path):
         read_user_records({"train": tmp_path / "a.csv"}, COLUMNS)
 
 
+def test_records_are_compared_by_their_mean_step_not_their_first(tmp_path):
+    # First steps 0.01009 and 0.00991 s (1.8 % apart), both records sampled at 0.01 s.
+    for name, first in (("a.csv", 0.01009), ("b.csv", 0.00991)):
+        t = np.arange(200) * 0.01
+        t[1] = first
+        write_record(tmp_path / name, t=t)
+    paths = {"train": tmp_path / "a.csv", "validation_1": tmp_path / "b.csv"}
+    records = read_user_records(paths, COLUMNS)
+    assert set(records) == {"train", "validation_1"}
+
+
 def test_records_sampled_differently_are_refused(tmp_path):
     write_record(tmp_path / "a.csv")
     write_record(tmp_path / "b.csv", dt=0.02)
