@@ -178,7 +178,10 @@ engine, random_state, verbose
     program_ : Program
         Model of the first output: ``f`` with its linear scaling.
     expression_ : str
-        ``program_`` as text, with the names of ``feature_names_``.
+        ``program_`` as text, with the names of ``feature_names_``, its constants rounded to
+        6 significant digits for reading. A free run of the rounded equation drifts from
+        ``predict`` where weights nearly cancel (``1.11737 * y - 1.1209 * y_lag1``); the full
+        constants are in ``program_.to_infix(feature_names_[0])`` and the exports.
     programs_, expressions_ : list
         One per output.
     feature_names_ : list of list of str
