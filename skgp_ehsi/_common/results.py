@@ -6,6 +6,7 @@ translation lives here so that every estimator reports in the same shape.
 
 from __future__ import annotations
 
+import keyword
 import re
 import warnings
 from collections.abc import Sequence
@@ -35,12 +36,14 @@ EXPRESSION_PRECISION = 6
 
 
 def expression_names(feature_names: Sequence[str] | None, n_features: int) -> list[str]:
-    """Names valid in expressions: identifiers, unique; ``x0, x1, ...`` without names.
+    """Names valid in expressions: identifiers, unique, neither a Python keyword nor a
+    built-in function's name (a column ``tanh`` would print as ``tanh * lambda``); ``x0, x1,
+    ...`` without names.
 
     Examples
     --------
-    >>> expression_names(["position [rad]", "speed", "1st"], 3)
-    ['position_rad', 'speed', '_1st']
+    >>> expression_names(["position [rad]", "speed", "1st", "lambda", "tanh"], 5)
+    ['position_rad', 'speed', '_1st', 'lambda_', 'tanh_']
     """
     if feature_names is None:
         return [f"x{i}" for i in range(n_features)]
@@ -49,6 +52,8 @@ def expression_names(feature_names: Sequence[str] | None, n_features: int) -> li
         name = re.sub(r"\W+", "_", str(raw)).strip("_") or "x"
         if not name.isidentifier():
             name = f"_{name}"
+        if keyword.iskeyword(name) or name in BUILTIN_PRIMITIVES:
+            name = f"{name}_"
         names.append(unique_name(name, names))
     return names
 

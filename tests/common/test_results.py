@@ -1,10 +1,16 @@
 from types import SimpleNamespace
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from skgp_ehsi import SingularModelWarning
-from skgp_ehsi._common.results import front_has_poles, merged_front, warn_if_poles
+from skgp_ehsi._common.results import (
+    expression_names,
+    front_has_poles,
+    merged_front,
+    warn_if_poles,
+)
 from skgp_ehsi.gp.pareto import InputBox, ParetoArchive
 from skgp_ehsi.gp.parse import parse
 
@@ -40,3 +46,18 @@ def test_the_pole_warning_points_at_the_callers_line():
     with pytest.warns(SingularModelWarning) as caught:
         namespace["fit"](runs)
     assert caught[0].filename == __file__
+
+
+
+def test_columns_named_like_keywords_or_functions_are_renamed_in_expressions():
+    from skgp_ehsi import GPRegressor
+    from skgp_ehsi.gp.evaluate import evaluate, feature_rows
+
+    assert expression_names(["tanh", "lambda", "tanh_"], 3) == ["tanh_", "lambda_", "tanh__1"]
+    rng = np.random.default_rng(0)
+    X = pd.DataFrame({"tanh": rng.uniform(-1, 1, 100), "lambda": rng.uniform(-1, 1, 100)})
+    model = GPRegressor(population_size=30, generations=3, random_state=0)
+    model.fit(X, X["tanh"] * X["lambda"])
+    printed = parse(model.expression_, ["tanh_", "lambda_"])  # the text reads back
+    np.testing.assert_allclose(evaluate(printed, feature_rows(X.to_numpy())), model.predict(X),
+                               rtol=1e-5, atol=1e-9)
