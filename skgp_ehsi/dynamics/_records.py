@@ -23,6 +23,11 @@ RECORD_COLUMNS = ("time", "command", "position", "speed")
 # Real loggers jitter and CSV files round their time stamps; a dropped or repeated sample is an
 # error of 100 %, far beyond this.
 _DEFAULT_TIME_RTOL = 1e-2
+# Stamps rounded to a logger's resolution make single steps uneven (300 Hz stamps rounded to
+# 0.1 ms: steps of 3.3 and 3.4 ms, 3 % apart) while every stamp stays within half that
+# resolution of one uniform grid; a dropped or doubled sample moves the grid by half a step.
+# The grid's tolerance is this many times the step tolerance (a tenth of a step by default).
+GRID_FACTOR = 10.0
 
 
 #: Index name of a frame read from a file whose index holds the file's line numbers (as
@@ -88,7 +93,11 @@ def infer_sampling_period(
     time : array-like of shape (n_samples,)
         Time stamps in seconds, at least two.
     rtol : float, default=0.01
-        Largest accepted deviation of a step from the median step, relative to the median.
+        Largest accepted deviation of a step from the median step, relative to the median,
+        unless every stamp lies within ``10 * rtol`` of a step (a tenth by default) of the
+        uniform grid fitted to all stamps by least squares: stamps rounded to the logger's
+        resolution, which a dropped or repeated sample is not (it moves the grid by half a
+        step).
     name : str, default="time"
         Name used in error messages.
     first_line : int or None, default=None
@@ -139,8 +148,10 @@ def infer_sampling_period(
     typical = float(np.median(step))
     deviation = np.abs(step - typical) / typical
     uneven = np.flatnonzero(deviation > rtol)
+    if uneven.size and _on_a_uniform_grid(t, GRID_FACTOR * rtol):
+        uneven = uneven[:0]
     if uneven.size:
-        row = int(uneven[0]) + 1
+        row = int(uneven[np.argmax(deviation[uneven])]) + 1  # the worst step: a gap, say
         raise ValueError(
             f"{name} stamps are uneven: the step before {_row(row, first_line)} is "
             f"{step[row - 1]:g}, "
@@ -148,6 +159,14 @@ def infer_sampling_period(
             f"(tolerance {100 * rtol:g}%; {uneven.size} uneven step(s) in total)."
         )
     return float((t[-1] - t[0]) / (t.size - 1))
+
+
+def _on_a_uniform_grid(t: np.ndarray, rtol: float) -> bool:
+    """Does every stamp lie within ``rtol`` of a step of the least-squares line through the
+    stamps against their index?"""
+    k = np.arange(t.size, dtype=float)
+    slope, intercept = np.polyfit(k, t, 1)
+    return bool(slope > 0 and np.max(np.abs(t - (intercept + slope * k))) <= rtol * slope)
 
 
 def validate_record(

@@ -129,8 +129,17 @@ def test_small_jitter_is_accepted_and_tolerance_is_configurable():
     record = make_record(n=10)
     record.loc[5, "time"] += 0.00005  # 0.5 % of the period
     validate_record(record, required_columns=REQUIRED, time_column="time")
-    with pytest.raises(ValueError, match=r"tolerance 0\.1%"):
+    record.loc[5, "time"] += 0.00015  # 2 %: steps 2 % off, the stamp 2 % off the grid
+    validate_record(record, required_columns=REQUIRED, time_column="time")
+    with pytest.raises(ValueError, match=r"tolerance 0\.1%"):  # the grid's tolerance 1 %
         validate_record(record, required_columns=REQUIRED, time_column="time", time_rtol=1e-3)
+
+
+def test_stamps_rounded_to_the_loggers_resolution_are_accepted_and_a_gap_is_not():
+    rounded = np.round(np.arange(600) / 300, 4)  # 300 Hz to 0.1 ms: steps 3.3 and 3.4 ms
+    assert infer_sampling_period(rounded) == pytest.approx(1 / 300, rel=1e-4)
+    with pytest.raises(ValueError, match=r"step before row 299 is 0\.0067"):
+        infer_sampling_period(np.delete(rounded, 299))  # one sample dropped
 
 
 def test_too_few_rows():
