@@ -196,7 +196,9 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         Generations evaluated in the selected run.
     runs_ : pandas.DataFrame
         One row per run: best error, expression, size, depth, generations, stop reason and
-        ``program`` (the run's best, both scaling terms included).
+        ``program`` (the run's best, both scaling terms included). In this table and in
+        ``pareto_front_`` the expression is the program simplified for reading (constant
+        subtrees folded; the same outputs), its size and ``program`` as evolved.
     pareto_front_ : pandas.DataFrame
         Error against complexity (size) over all runs and generations, non-dominated only:
         columns ``complexity``, ``error``, ``expression``, ``program`` (both scaling terms

@@ -17,6 +17,7 @@ import pandas as pd
 from ..gp.evolution import RunState
 from ..gp.primitives import BUILTIN_PRIMITIVES, FunctionSet
 from ..gp.program import CONSTANT, Program
+from ..gp.simplify import simplify
 
 __all__ = [
     "SingularModelWarning",
@@ -106,7 +107,7 @@ def runs_frame(states: Sequence[RunState], names: Sequence[str]) -> pd.DataFrame
             {
                 "run": k,
                 "best_error": state.best_loss,
-                "expression": program.to_infix(names, EXPRESSION_PRECISION),
+                "expression": simplify(program).to_infix(names, EXPRESSION_PRECISION),
                 "size": program.size,
                 "depth": program.depth,
                 "n_generations": state.n_generations,
@@ -189,7 +190,8 @@ def pareto_frame(front, names: Sequence[str], selected: int,
             {
                 "complexity": program.size,
                 "error": loss,
-                "expression": scaled.to_infix(names, EXPRESSION_PRECISION),
+                # Simplified for reading (the same outputs); the program stays as evolved.
+                "expression": simplify(scaled).to_infix(names, EXPRESSION_PRECISION),
                 "program": scaled,
                 "selected": k == selected,
                 "run": run_of.get(program, -1),

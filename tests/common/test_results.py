@@ -61,3 +61,15 @@ def test_columns_named_like_keywords_or_functions_are_renamed_in_expressions():
     printed = parse(model.expression_, ["tanh_", "lambda_"])  # the text reads back
     np.testing.assert_allclose(evaluate(printed, feature_rows(X.to_numpy())), model.predict(X),
                                rtol=1e-5, atol=1e-9)
+
+
+def test_the_tables_print_programs_simplified_and_keep_them_as_evolved():
+    from skgp_ehsi._common.results import runs_frame
+
+    program = parse("x0 * tanh(1e15) + (0.5 - 0.25)")
+    state = SimpleNamespace(best_program=program, best_intercept=0.0, best_slope=1.0,
+                            best_loss=1.0, n_generations=1, evaluations=1, elapsed=0.0,
+                            stop_reason="generations")
+    row = runs_frame([state], ["x0"]).iloc[0]
+    assert row["expression"] == "x0 + 0.25" and row["program"] is program
+    assert row["size"] == program.size
