@@ -62,7 +62,7 @@ from ..gp.simulation import (
     output_band,
     simulate,
 )
-from ..gp.terms import prune_terms, term_bases, weigh_terms, weight_constants
+from ..gp.terms import prune_terms, term_bases, weigh_terms
 from .orders import halves
 
 __all__ = ["RANKINGS", "SELECTION_RULES", "Choice", "blocked_cv_folds", "choose_model",
@@ -170,7 +170,6 @@ def choose_model(
         unrefined = program
         if refine:
             program, after = refine_by_simulation(program, fit_runs, engine=engine,
-                                                  varied=_varied(program, max_terms),
                                                   admissible=keeps_poles(program))
         else:
             after = before
@@ -215,16 +214,10 @@ def choose_model(
         whole = make_simulation_data(_joined(fitted, held_out, layout.max_lag), layout, None,
                                      band=band)
         chosen, _ = refine_by_simulation(chosen, whole, engine=engine,
-                                         varied=_varied(chosen, max_terms),
                                          admissible=keeps_poles(chosen))
     for k, row in enumerate(rows):
         row["chosen"] = k == best
     return Choice(chosen, rows)
-
-
-def _varied(program: Program, max_terms: int):
-    """E18: the free run refines the weights of a term model only."""
-    return weight_constants(program) if max_terms > 1 else None
 
 
 def _whole_model(raw: Program, intercept: float, slope: float, max_terms: int, bases,

@@ -45,7 +45,6 @@ def simulation_sse(program: Program, data: SimulationData, engine: str = "numpy"
 def refine_by_simulation(
     program: Program, data: SimulationData, *, n_iter: int = 10, engine: str = "numpy",
     admissible: Callable[[Program], bool] | None = None,
-    varied: np.ndarray | None = None,
 ) -> tuple[Program, float]:
     """``program`` with its constants refined for the simulation error, and that error (SSE).
 
@@ -75,20 +74,11 @@ def refine_by_simulation(
         return program, simulation_sse(program, data, engine)
     if admissible is not None and not admissible(program):
         admissible = None
-    start = program.constants[mask].copy()
-    chosen = np.ones(start.size, dtype=bool) if varied is None else np.asarray(varied, bool)
-    if not chosen.any():
-        return program, simulation_sse(program, data, engine)
-
-    def full(theta):
-        constants = start.copy()
-        constants[chosen] = theta
-        return constants
-
     differences = ForwardDifferences(
-        lambda theta: simulation_residuals(program.with_constants(full(theta)), data, engine),
-        1e-7, 1e-3, None if admissible is None else lambda theta: admissible(
-            program.with_constants(full(theta))))
+        lambda theta: simulation_residuals(program.with_constants(theta), data, engine), 1e-7,
+        1e-3, None if admissible is None else lambda theta: admissible(
+            program.with_constants(theta)))
     theta = levenberg_marquardt(differences.residual, differences.jacobian,
-                                start[chosen].copy(), n_iter + 1, relative_tolerance=1e-10)
-    return program.with_constants(full(theta)), differences.best_cost
+                                program.constants[mask].copy(), n_iter + 1,
+                                relative_tolerance=1e-10)
+    return program.with_constants(theta), differences.best_cost

@@ -245,21 +245,6 @@ def without_rounding_intercept(program: Program, rows: np.ndarray) -> Program:
     return rest
 
 
-def weight_constants(program: Program) -> np.ndarray:
-    """Which of ``program``'s constants (in prefix order) are the intercept and the weights of
-    the flat weighted sum :func:`weighted_program` writes, as opposed to constants inside the
-    terms."""
-    add, _, mul, _ = _sum_codes(program.function_set)
-    codes = program.codes
-    is_weight = np.zeros(program.size, dtype=bool)
-    if program.size >= 2 and codes[0] == add and codes[1] == CONSTANT:
-        is_weight[1] = True
-    for start, _ in term_bases(program, None):
-        if start >= 2 and codes[start - 1] == CONSTANT and codes[start - 2] == mul:
-            is_weight[start - 1] = True
-    return is_weight[codes == CONSTANT]
-
-
 def data_scale(basis_outputs: Callable, y: np.ndarray) -> float:
     """1 plus the largest magnitude among the features (``basis_outputs.feature_scale``, where
     the evaluator knows it) and the target."""
