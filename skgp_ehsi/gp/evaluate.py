@@ -138,7 +138,7 @@ class Evaluator:
         if table is None or table[0] is not function_set:
             rows = []
             for primitive in function_set.primitives:
-                function = primitive.function
+                function = _p.on_arrays(primitive.function)
                 if isinstance(function, np.ufunc) and function.nin == primitive.arity:
                     kernel = function  # ufuncs take ``out``, as the in-place kernels below do
                 else:

@@ -1,7 +1,8 @@
 """The function library: each primitive's kernel, protected rule, derivative and export names.
 
-Every kernel is closed over the reals: it returns a finite value for any finite input (overflow
-to inf in intermediate products is caught by the fitness, not here). Protected rules follow
+Every kernel is closed over the reals: it returns a finite value for any finite input, except
+where the result itself overflows (a product, a square, or a huge numerator over a divisor just
+above the protection threshold), which the fitness catches. Protected rules follow
 gplearn's conventions where they exist so that results are comparable:
 
 ============  =====================================  ========================================
@@ -31,6 +32,7 @@ half-width ``1/k``. A smooth sign (friction) is ``tanh(k * x)`` with a fitted ``
 from __future__ import annotations
 
 import keyword
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -42,6 +44,7 @@ __all__ = [
     "FunctionSet",
     "Primitive",
     "make_function",
+    "on_arrays",
 ]
 
 PROTECTION_THRESHOLD = 1e-6
@@ -252,11 +255,33 @@ BUILTIN_PRIMITIVES: dict[str, Primitive] = {
                   "(({0}) < -1.0 ? -1.0 : (({0}) > 1.0 ? 1.0 : ({0})))"),
         Primitive("deadzone", 1, _dead_zone, None, _d_dead_zone,
                   "({0} - Min(Max({0}, -1), 1))",
-                  "(({0}) < -1.0 ? ({0}) + 1.0 : (({0}) > 1.0 ? ({0}) - 1.0 : 0.0))"),
+                  # a - a, not 0.0: NaN stays NaN, as in the engine's a - clip(a, -1, 1).
+                  "(({0}) < -1.0 ? ({0}) + 1.0 : (({0}) > 1.0 ? ({0}) - 1.0 : ({0}) - ({0})))"),
     )
 }
 
 DEFAULT_FUNCTION_SET = ("add", "sub", "mul", "div", "tanh")
+_BUILTIN_FUNCTIONS = frozenset(primitive.function for primitive in BUILTIN_PRIMITIVES.values())
+
+
+def on_arrays(function: Callable[..., np.ndarray]) -> Callable[..., object]:
+    """``function`` called as :func:`make_function` promises a custom primitive: with float
+    arrays of one shape. The engine calls primitives on floats where a subtree holds only
+    constants, and on a float beside an array; a custom function then gets them as arrays
+    (a float back for floats). Built-in functions, which take both, are returned as they are.
+    """
+    if function in _BUILTIN_FUNCTIONS:
+        return function
+
+    def called_on_arrays(*args):
+        if all(np.ndim(a) == 0 for a in args):
+            out = function(*(np.full(1, a, dtype=np.float64) for a in args))
+            return float(np.asarray(out, dtype=np.float64).reshape(-1)[0])
+        shape = np.broadcast_shapes(*(np.shape(a) for a in args))
+        return function(*(a if np.shape(a) == shape
+                          else np.full(shape, a, dtype=np.float64) for a in args))
+
+    return called_on_arrays
 
 
 def make_function(
@@ -308,6 +333,8 @@ def make_function(
         raise TypeError(f"function must be callable, got {type(function).__name__}.")
     if not isinstance(name, str) or not name.isidentifier() or keyword.iskeyword(name):
         raise ValueError(f"name must be a valid identifier, got {name!r}.")
+    if re.fullmatch(r"x\d+", name):
+        raise ValueError(f"name {name!r} is how expressions name a feature; choose another.")
     if isinstance(arity, bool) or not isinstance(arity, int | np.integer) or arity < 1:
         raise ValueError(f"arity must be an integer >= 1, got {arity!r}.")
     arity = int(arity)
@@ -331,8 +358,10 @@ def make_function(
                 f"function {name!r} must return an array of the input shape (10,) for "
                 f"{arity} input array(s) of shape (10,); got shape {out.shape}."
             )
-        if not np.issubdtype(out.dtype, np.number):
-            raise ValueError(f"function {name!r} must return numbers, got dtype {out.dtype}.")
+        if not np.issubdtype(out.dtype, np.number) or np.iscomplexobj(out):
+            raise ValueError(
+                f"function {name!r} must return real numbers, got dtype {out.dtype}."
+            )
         if not np.all(np.isfinite(out)):
             raise ValueError(
                 f"function {name!r} returns non-finite values for {label}; protect it "

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .primitives import BUILTIN_PRIMITIVES, PROTECTION_THRESHOLD
+from .primitives import BUILTIN_PRIMITIVES, PROTECTION_THRESHOLD, on_arrays
 from .program import CONSTANT, Program
 
 __all__ = ["affine_parts", "merge_constants", "simplify"]
@@ -328,7 +328,7 @@ def _simplify(node: _Node, function_set) -> _Node:
     primitive = function_set[code]
     if all(_is_constant(child) for child in children):
         with np.errstate(all="ignore"):
-            value = float(primitive.function(*(child[1] for child in children)))
+            value = float(on_arrays(primitive.function)(*(child[1] for child in children)))
         if np.isfinite(value):
             return _constant(value)
     name = _builtin_name(code, function_set)

@@ -58,6 +58,8 @@ def test_c_export_compiles_and_predicts_as_predict(tmp_path, fitted, edge_data, 
     programs["p_constant"] = parse("-2.5")
     # inf * 0 is NaN inside the tree; the engine's exp (and the C one) must propagate it.
     programs["p_nan"] = parse("exp(square(x0) * x1)")
+    # And the dead zone's middle branch: NaN, not 0 (a sensor fault must not read as rest).
+    programs["p_nan_deadzone"] = parse("deadzone(square(x0) * x1) + sat(square(x0) * x1)")
     sources = [to_c(model, "fitted", batch=True),
                to_c(model, "fitted_scalar", arguments="scalar", batch=True),
                # static inline, as in a header, called from a function of the library

@@ -60,6 +60,10 @@ def test_make_function_accepts_a_closed_vectorised_function():
     assert cube.arity == 1 and cube(np.array([2.0]))[0] == 8.0
 
 
+def _complex_sqrt(a):
+    return np.sqrt(a + 0j)
+
+
 @pytest.mark.parametrize(
     ("function", "name", "arity", "message"),
     [
@@ -69,6 +73,8 @@ def test_make_function_accepts_a_closed_vectorised_function():
         (_cube, "cube", 0, "arity"),
         (_cube, "cube", 2, "failed"),
         ("nope", "cube", 1, "callable"),
+        (_complex_sqrt, "csqrt", 1, "must return real numbers, got dtype complex128"),
+        (_cube, "x0", 1, "'x0' is how expressions name a feature"),
     ],
 )
 def test_make_function_rejects_bad_functions(function, name, arity, message):
@@ -83,3 +89,37 @@ def test_function_set_errors_name_the_problem():
         FunctionSet.from_names(["add", "add"])
     with pytest.raises(ValueError, match="at least one"):
         FunctionSet.from_names([])
+
+
+def _clip_in_place(a):  # uses array methods: it needs the arrays make_function promises
+    out = a.copy()
+    out[out > 1] = 1
+    out[out < -1] = -1
+    return out
+
+
+def _times_into(a, b):
+    out = np.empty_like(a)
+    out[...] = a * b
+    return out
+
+
+@pytest.mark.parametrize("engine", ["numpy", "compiled"])
+def test_a_custom_function_gets_arrays_on_constant_subtrees_too(engine):
+    from skgp_ehsi import GPRegressor
+    from skgp_ehsi.gp.evaluate import evaluate, feature_rows
+    from skgp_ehsi.gp.parse import parse
+    from skgp_ehsi.gp.simplify import simplify
+
+    clip, times = make_function(_clip_in_place, "clip", 1), make_function(_times_into, "mul2", 2)
+    functions = FunctionSet((*FunctionSet.from_names(["add", "mul"]).primitives, clip, times))
+    program = parse("clip(2.0) + mul2(x0, 3.0) + mul2(clip(x0), 0.5)", ["x0"], functions)
+    x = np.linspace(-2, 2, 9)
+    np.testing.assert_array_equal(evaluate(program, feature_rows(x[:, None])),
+                                  1.0 + 3.0 * x + 0.5 * np.clip(x, -1, 1))
+    assert str(simplify(program)).startswith("1.0 + ")
+    rng = np.random.default_rng(0)
+    X = rng.uniform(-2, 2, (100, 2))
+    for seed in range(3):  # evolution and constant fitting on both, as the review found them
+        GPRegressor(population_size=30, generations=3, random_state=seed, engine=engine,
+                    function_set=("add", "mul", clip, times)).fit(X, np.clip(X[:, 0], -1, 1))
