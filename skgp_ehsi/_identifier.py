@@ -168,7 +168,8 @@ engine, random_state, verbose
         ``function_set``; ``max_terms=1``, fixed lags and ``refine_by_free_run=False`` give
         the single-tree identifier of earlier versions.
         Under a simulation fitness, ``metric`` is computed on the simulated outputs, and
-        linear scaling and constant fitting stay one-step least squares (see Notes).
+        linear scaling and constant fitting stay one-step least squares (see Notes), the
+        constants fitted on the numpy tape on either engine.
         ``seed_programs`` use the names of ``feature_names_``. For term models with
         ``refine_by_free_run``, every ranked candidate that lacks a term of the seed programs
         is also ranked with it added and its constants refined by free run.

@@ -161,7 +161,8 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         where numba is installed. Outputs agree to 1e-12 relative (the C library's
         transcendental functions may differ from numpy's in the last bit), so fitted models
         may differ between engines; within an engine the same seed gives the same model.
-        Constant fitting and simulation-error scoring run on numpy either way.
+        On the compiled engine the constants are fitted on the compiled tape as well (the
+        numpy solver's steps, within rounding of the numpy tape's).
     random_state : int, RandomState instance or None, default=None
         Seed of every random choice.
     verbose : int, default=0
