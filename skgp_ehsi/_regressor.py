@@ -88,10 +88,11 @@ class GPRegressor(RegressorMixin, BaseEstimator):
         larger offspring are refused and the operator retries, as for ``max_depth``. None: no
         limit beyond the depth (the paper's rule, in :data:`PAPER_SETTINGS`). Initial trees
         are bounded by ``init_depth`` only; a ``max_size`` below the smallest tree it allows
-        (7 nodes from 3 levels on) is refused. 50 is Operon's default ``max_length``; on the
-        benchmark problems (with ``model_selection`` and ``singularity_check`` at their
-        defaults) it cut the median model from about 100 nodes to about 32 and raised the
-        mean test R^2 from 0.970 to 0.985 (``benchmarks/``).
+        (7 nodes from 3 levels on) is refused. 50 is Operon's default ``max_length``; with
+        the other defaults the reported models of the 24 benchmark problems have a median
+        of 23.5 nodes and a mean test R^2 of 0.978 over seeds 0-4 (the user guide's "GP
+        concepts", written by ``python -m benchmarks.run --families throughput,accuracy
+        --seeds 0,1,2,3,4``).
     singularity_check : bool, default=True
         Report only programs whose output interval arithmetic bounds on the box of the
         training inputs (Keijzer 2003): a protected division by, or a logarithm of, a subtree

@@ -21,12 +21,14 @@ from .program import CONSTANT, Program, feature_code
 
 __all__ = ["ExpressionSyntaxError", "parse"]
 
+# Digits are ASCII ones ([0-9], not \d, which takes "x\u0663" for x3); names may hold other
+# letters, as expression names keep them.
 _TOKEN = re.compile(
-    r"\s*(?:(?P<number>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)|(?P<name>[A-Za-z_]\w*)"
-    r"|(?P<op>[-+*/(),]))"
+    r"\s*(?:(?P<number>(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?)"
+    r"|(?P<name>[A-Za-z_]\w*)|(?P<op>[-+*/(),]))"
 )
 _BINARY = {"+": "add", "-": "sub", "*": "mul", "/": "div"}
-_DEFAULT_NAME = re.compile(r"x(\d+)\Z")
+_DEFAULT_NAME = re.compile(r"x([0-9]+)\Z")
 # Far more inputs than any GP search uses; the bound keeps codes (int32) and default name lists
 # (printing builds x0 .. x<max>) small for hostile text such as "x99999999999".
 _MAX_FEATURE_INDEX = 999_999

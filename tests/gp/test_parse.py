@@ -72,3 +72,10 @@ def test_garbage_text_never_crashes_uncleanly(text):
     except ExpressionSyntaxError:
         return
     assert parse(str(program)) == program
+
+
+def test_only_ascii_digits_make_a_default_feature_name_or_a_number():
+    with pytest.raises(ExpressionSyntaxError, match="Unknown feature 'x\u0663'"):
+        parse("x\u0663")  # an Arabic-Indic three
+    with pytest.raises(ExpressionSyntaxError):
+        parse("\u0663.0 + x0")
