@@ -309,6 +309,9 @@ def multisine_signal(
         largest = float(np.max(np.abs(signal))) if signal.size else 0.0
         if largest > 0:
             signal = signal * (peak / largest)
+        elif signal.size:
+            raise ValueError(f"peak={peak:g} cannot scale a signal that is 0 everywhere "
+                             "(its amplitudes are all 0, or its times all hit zeros).")
     return signal
 
 
@@ -326,9 +329,12 @@ def prbs_signal(
 
     At every tick of a clock of period ``clock_period`` a random bit decides whether the
     signal switches, so hold times are multiples of the clock period (geometric, mean two
-    ticks). A plain PRBS alternates between the two ends of the range; the amplitude-modulated
-    version (Nelles, *Nonlinear System Identification*, 2001) draws a new level uniformly in
-    the range at each switch, which excites a nonlinear plant at many operating points.
+    ticks); sampled, a switch shows at the first sample at or after its tick, so with a clock
+    period that is not a multiple of the sampling period the sampled holds differ from those
+    multiples by up to one sample. A plain PRBS alternates between the two ends of the range;
+    the amplitude-modulated version (Nelles, *Nonlinear System Identification*, 2001) draws
+    a new level uniformly in the range at each switch, which excites a nonlinear plant at
+    many operating points.
 
     Parameters
     ----------

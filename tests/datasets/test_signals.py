@@ -169,3 +169,12 @@ def test_signals_combine_with_numpy():
     assert total.shape == (N,) and total.max() <= 1.0
     chained = np.concatenate([base, chirp_signal(T, f_start=0.1, f_end=1.0)])
     assert chained.shape == (2 * N,)
+
+
+def test_a_peak_cannot_scale_a_multisine_of_zero_amplitudes():
+    with pytest.raises(ValueError, match="peak=1 cannot scale a signal that is 0 everywhere"):
+        multisine_signal(n_samples=100, sampling_period=0.01, frequencies=[1.0, 2.0],
+                         amplitudes=0.0, peak=1.0)
+    silent = multisine_signal(n_samples=100, sampling_period=0.01, frequencies=[1.0],
+                              amplitudes=0.0)  # no peak asked: zeros are the answer
+    assert not silent.any()
