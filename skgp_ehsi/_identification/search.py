@@ -110,7 +110,7 @@ class SearchMixin:
             if self.validation_fraction is not None:
                 trajectories, held_out = split_tails(trajectories, self.validation_fraction,
                                                      self.max_lag_)
-            self._refuse_too_few_rows(trajectories, layout.n_features)
+            self._check_rows_to_fit(trajectories, layout.n_features)
             prior = parse_seed_programs(self.seed_programs, names, config.function_set,
                                         config.max_depth, config.max_size)
             states = self._evolve(config, layout, trajectories, prior, baseline, int(seeds[o]))
@@ -127,7 +127,7 @@ class SearchMixin:
             max_terms=config.max_terms, refine=self.refine_by_free_run, engine=config.engine,
         ), learned
 
-    def _refuse_too_few_rows(self, trajectories, n_features: int) -> None:
+    def _check_rows_to_fit(self, trajectories, n_features: int) -> None:
         """Evolution fits least-squares weights on the one-step rows: with fewer than two
         there is nothing to fit, and with fewer rows than the model linear in the
         regressors has weights not even that model is determined (said, not refused:

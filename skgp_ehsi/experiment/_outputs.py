@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from .._version import __version__
+from ..dynamics import infer_sampling_period
 from ._figures import FIGURE_NAMES
 from ._run import ExperimentResult
 
@@ -86,7 +87,7 @@ def results_document(result: ExperimentResult, run_info: dict[str, Any]) -> dict
     records = {
         name: {
             "n_samples": len(frame),
-            "sampling_period": _mean_step(frame["time"].to_numpy()),
+            "sampling_period": infer_sampling_period(frame["time"].to_numpy()),
             "role": "train" if name == result.train_record else "validation",
         }
         for name, frame in result.records.items()
@@ -198,8 +199,3 @@ def write_results(
 
     written.append(write_report(result, directory, run_info, drawn))
     return written
-
-
-def _mean_step(time: np.ndarray) -> float:
-    """The sampling period as the estimators infer it: the mean step, not the first one."""
-    return float((time[-1] - time[0]) / (len(time) - 1))
