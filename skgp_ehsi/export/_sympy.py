@@ -182,10 +182,12 @@ def to_latex(
     """
     sp = _import_sympy()
     expression = to_sympy(model, simplify, feature_names=feature_names, protected=protected)
-    # A cleaned name may start with "_" ("1st" becomes "_1st"), which LaTeX reads as a
-    # subscript of nothing: such names are written as the text they are.
+    # A cleaned name may start or end with "_" ("1st" becomes "_1st", "lambda" "lambda_"),
+    # which LaTeX reads as a subscript of nothing (and sympy "lambda_" as a Greek letter):
+    # such names are written as the text they are.
     literal = {symbol: r"\mathit{" + symbol.name.replace("_", r"\_") + "}"
-               for symbol in expression.free_symbols if symbol.name.startswith("_")}
+               for symbol in expression.free_symbols
+               if symbol.name.startswith("_") or symbol.name.endswith("_")}
     return _float_printer(sp, precision, literal).doprint(expression)
 
 

@@ -141,3 +141,8 @@ def test_hostile_names_compile_and_print(tmp_path):
          "-o", str(tmp_path / "model.o")], capture_output=True, text=True, check=False)
     assert completed.returncode == 0, completed.stderr
     assert r"\mathit{\_1st}" in to_latex(model)
+    # "lambda", cleaned to "lambda_", printed as a Greek lambda with an empty subscript.
+    keyword = pd.DataFrame({"lambda": rng.normal(size=50)})
+    named = GPRegressor(population_size=20, generations=2, random_state=0)
+    latex = to_latex(named.fit(keyword, 2 * keyword["lambda"]))
+    assert r"\mathit{lambda\_}" in latex and r"\lambda" not in latex
