@@ -268,9 +268,10 @@ def on_arrays(function: Callable[..., np.ndarray]) -> Callable[..., object]:
     """``function`` called as :func:`make_function` promises a custom primitive: with float
     arrays of one shape. The engine calls primitives on floats where a subtree holds only
     constants, and on a float beside an array; a custom function then gets them as arrays
-    (a float back for floats). Built-in functions, which take both, are returned as they are.
+    (a float back for floats). Built-in functions and ufuncs, which take both, are returned
+    as they are (a ufunc keeps the evaluator's in-place kernel path).
     """
-    if function in _BUILTIN_FUNCTIONS:
+    if isinstance(function, np.ufunc) or function in _BUILTIN_FUNCTIONS:
         return function
 
     def called_on_arrays(*args):

@@ -123,3 +123,12 @@ def test_a_custom_function_gets_arrays_on_constant_subtrees_too(engine):
     for seed in range(3):  # evolution and constant fitting on both, as the review found them
         GPRegressor(population_size=30, generations=3, random_state=seed, engine=engine,
                     function_set=("add", "mul", clip, times)).fit(X, np.clip(X[:, 0], -1, 1))
+
+
+def test_builtin_functions_and_ufuncs_are_called_as_they_are():
+    from skgp_ehsi.gp.primitives import on_arrays
+
+    assert on_arrays(np.cbrt) is np.cbrt  # a custom ufunc keeps the in-place kernel path
+    assert on_arrays(BUILTIN_PRIMITIVES["sat"].function) is BUILTIN_PRIMITIVES["sat"].function
+    wrapped = on_arrays(_clip_in_place)
+    assert wrapped(3.0) == 1.0 and wrapped(np.array([-3.0, 0.5])).tolist() == [-1.0, 0.5]
